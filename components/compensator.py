@@ -1,0 +1,160 @@
+"""Kinematic level: fuzzy compensator (Sec. IV-B) and corrected references (33)-(34).
+
+Contract
+--------
+inputs   x_r, y_r, theta            true posture of the robot [m, m, rad]
+outputs  y_c1, y_c2                 corrected privileged coordinates (34) at t_c [rad]
+         u_c1, u_c2                 corrected privileged velocities (33) at t_c [rad/s]
+         u_c1_dot, u_c2_dot         their time derivatives at t_c [rad/s^2]
+         t_c                        time of this reference segment [s]
+         diagnostics: x_rd, y_rd, theta_d, phi_d (desired), x_m, y_m, theta_m
+         (measured), d_e, los_e, theta_e (posture error, eq. 35), delta_v, delta_omega
+state    sample counter; y_c1 (the integral in eq. 34)
+parameters  CompensatorParameters
+
+Each sample (period 100 ms) infers the normalised compensations from the
+measured posture error and holds them for the period. The outputs describe the
+corrected reference as a segment valid from t_c: y_c(t) = y_c + (t - t_c) u_c +
+(t - t_c)^2 / 2 u_c_dot, with u_c_dot analytic from the spline and the held
+compensations (docs/reconstruction.md), so the 100 Hz controller never
+differentiates the 10 Hz jumps.
+"""
+
+from dataclasses import dataclass
+from math import atan2, cos, hypot, pi, sin, sqrt
+
+from .block import Clock, check_finite
+from .errors import require_finite, require_positive
+from .fuzzy import FuzzyEngine, load_rule_base
+from .planner import Planner, PlannerParameters
+from .robot import RobotParameters
+from .sensor import PostureSensor, SensorParameters
+
+INPUT_NAMES = ("x_r", "y_r", "theta")
+REFERENCE_NAMES = ("y_c1", "y_c2", "u_c1", "u_c2", "u_c1_dot", "u_c2_dot", "t_c")
+DIAGNOSTIC_NAMES = ("x_rd", "y_rd", "theta_d", "phi_d", "x_m", "y_m", "theta_m",
+                    "d_e", "los_e", "theta_e", "delta_v", "delta_omega")
+#: Section V: "The scale of Delta v is proportional to v_d with factor 0.6".
+SECTION_V_SPEED_GAIN = 0.6
+#: Section V: "that of Delta omega is inversely proportional to v_d with factor 5".
+SECTION_V_TURN_GAIN = 5.0
+
+
+@dataclass(frozen=True)
+class CompensatorParameters:
+    """Nominal geometry, output scaling, rule file, sample period, planner and sensor."""
+
+    robot: RobotParameters = RobotParameters()
+    speed_gain: float = SECTION_V_SPEED_GAIN
+    turn_gain: float = SECTION_V_TURN_GAIN
+    rule_file: str | None = None
+    sample_period: float = 0.1
+    y_c1_0: float = 0.0
+    planner: PlannerParameters = PlannerParameters()
+    sensor: SensorParameters = SensorParameters()
+
+    def __post_init__(self):
+        for name in ("speed_gain", "turn_gain", "sample_period"):
+            object.__setattr__(self, name, require_positive("KinematicCompensator", name, getattr(self, name)))
+        object.__setattr__(self, "y_c1_0", require_finite("KinematicCompensator", "y_c1_0", self.y_c1_0))
+
+
+def wrap_angle(angle: float) -> float:
+    """Angle wrapped to [-pi, pi)."""
+    return (angle + pi) % (2.0 * pi) - pi
+
+
+def posture_error(x_rd, y_rd, theta_d, x_r, y_r, theta):
+    """(xi_e, eta_e, theta_e) of eq. (35), theta_e wrapped to [-pi, pi)."""
+    dx, dy = x_rd - x_r, y_rd - y_r
+    c, s = cos(theta), sin(theta)
+    return c * dx + s * dy, -s * dx + c * dy, wrap_angle(theta_d - theta)
+
+
+def corrected_references(ref, dv, dw, a, rho, speed_gain, turn_gain):
+    """u_c, y_c2 and u_c_dot of (33)-(34) for held normalised compensations (dv, dw).
+
+    Delta v = speed_gain v_d dv and Delta omega = turn_gain dw / v_d (Sec. V); the
+    derivatives follow analytically from those of v_d and omega_d.
+    Returns (u_c1, u_c1_dot, y_c2, u_c2, u_c2_dot).
+    """
+    g = 1.0 + speed_gain * dv
+    Q, Q1, Q2 = ref.v_d * g, ref.v_d_dot * g, ref.v_d_ddot * g        # v_d + Delta v and derivatives
+    v, v1, v2 = ref.v_d, ref.v_d_dot, ref.v_d_ddot
+    k = turn_gain * dw                                                  # Delta omega = k / v_d
+    P = rho * (ref.omega_d + k / v)                                     # rho (omega_d + Delta omega)
+    P1 = rho * (ref.omega_d_dot - k * v1 / (v * v))
+    P2 = rho * (ref.omega_d_ddot + k * (2.0 * v1 * v1 / (v * v * v) - v2 / (v * v)))
+    R = P * P + Q * Q
+    root = sqrt(R)
+    cross = Q * P1 - P * Q1
+    dot = P * P1 + Q * Q1
+    u_c1 = root / a                                                     # (33), first entry
+    u_c1_dot = dot / (a * root)
+    y_c2 = atan2(P, Q)                                                  # (34), second entry
+    u_c2 = cross / R                                                    # (33), second entry
+    u_c2_dot = (Q * P2 - P * Q2) / R - 2.0 * cross * dot / (R * R)
+    return u_c1, u_c1_dot, y_c2, u_c2, u_c2_dot
+
+
+class KinematicCompensator:
+    """Fuzzy kinematic compensator with its motion planner and posture sensor."""
+
+    inputs = INPUT_NAMES
+    outputs = REFERENCE_NAMES + DIAGNOSTIC_NAMES
+
+    def __init__(self, params: CompensatorParameters = CompensatorParameters()):
+        self.params = params
+        self.engine = FuzzyEngine(load_rule_base(params.rule_file))
+        self.planner = Planner(params.planner, params.robot.rho)
+        self.sensor = PostureSensor(params.sensor)
+        self.clock = Clock("KinematicCompensator", params.sample_period)
+        self._a, self._rho = params.robot.a, params.robot.rho
+        self.x_r, self.y_r, self.theta = 0.0, 0.0, 0.0
+        self.set_state((0, params.y_c1_0))
+
+    def evaluate(self) -> None:
+        """Sample the posture at the block's time and compute the reference segment (no state change)."""
+        key = (self.clock.n, self.x_r, self.y_r, self.theta)
+        if key == self._key:
+            return
+        check_finite("KinematicCompensator", INPUT_NAMES, key[1:])
+        p = self.params
+        t = self.clock.time
+        ref = self.planner.reference(t)
+        x_m, y_m, theta_m = self.sensor.measure(self.clock.n, self.x_r, self.y_r, self.theta)
+        xi_e, eta_e, theta_e = posture_error(ref.x_rd, ref.y_rd, ref.theta_d, x_m, y_m, theta_m)
+        d_e, los_e = hypot(xi_e, eta_e), atan2(eta_e, xi_e)
+        dv, dw = self.engine.infer(theta_e, los_e, d_e)
+        u_c1, u_c1_dot, y_c2, u_c2, u_c2_dot = corrected_references(
+            ref, dv, dw, self._a, self._rho, p.speed_gain, p.turn_gain)
+        self.y_c1, self.y_c2, self.u_c1, self.u_c2 = self._y_c1, y_c2, u_c1, u_c2
+        self.u_c1_dot, self.u_c2_dot, self.t_c = u_c1_dot, u_c2_dot, t
+        self.x_rd, self.y_rd, self.theta_d, self.phi_d = ref.x_rd, ref.y_rd, ref.theta_d, ref.phi_d
+        self.x_m, self.y_m, self.theta_m = x_m, y_m, theta_m
+        self.d_e, self.los_e, self.theta_e = d_e, los_e, theta_e
+        self.delta_v = p.speed_gain * ref.v_d * dv
+        self.delta_omega = p.turn_gain * dw / ref.v_d
+        self._key = key
+
+    def do_step(self, t: float, h: float) -> None:
+        """Advance whole sample periods; y_c1 integrates the segment exactly (eq. 34)."""
+        k = self.clock.ticks_in(t, h)
+        T = self.clock.period
+        for _ in range(k):
+            self.evaluate()
+            self._y_c1 += T * self.u_c1 + 0.5 * T * T * self.u_c1_dot
+            self.clock.n += 1
+            self.y_c1 = self._y_c1
+
+    def get_state(self):
+        """(sample counter, y_c1)."""
+        return (self.clock.n, self._y_c1)
+
+    def set_state(self, state):
+        self.clock.n = int(state[0])
+        self._y_c1 = self.y_c1 = float(state[1])
+        self._key = None
+        for name in self.outputs:
+            if name != "y_c1":
+                setattr(self, name, 0.0)

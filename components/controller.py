@@ -1,0 +1,127 @@
+"""Dynamic level: adaptive sliding-mode controller, eqs. (37)-(40).
+
+Contract
+--------
+inputs   varphi_3, phi, u1, u2       encoders: y = (varphi_3, phi) [rad], u [rad/s]
+         y_c1, y_c2, u_c1, u_c2,     corrected reference segment from the
+         u_c1_dot, u_c2_dot, t_c     kinematic compensator (see compensator.py)
+outputs  tau1, tau2                  torques [N m], eq. (40)
+         theta_hat1..theta_hat4      parameter estimate Theta_hat [kg m^2]
+         s1, s2                      sliding variable, eq. (37) [rad/s]
+state    sample counter; Theta_hat
+parameters  ControllerParameters: nominal geometry (eta_a), K_s, Lambda, Gamma
+            (diagonals), Theta_hat(0), sample period (10 ms)
+
+At each sample t the reference segment is evaluated at t - t_c; the adaptive law
+Theta_hat_dot = -Gamma^-1 Delta^T s (40) is integrated with forward Euler over the
+sample period (Gamma is an inverse gain, ERRATA.md).
+"""
+
+from dataclasses import dataclass
+from math import isfinite
+
+from .block import Clock, check_finite
+from .dynamics import input_matrix_inverse, regressor
+from .errors import ParameterError, require_positive
+from .robot import RobotParameters
+
+ENCODER_NAMES = ("varphi_3", "phi", "u1", "u2")
+REFERENCE_NAMES = ("y_c1", "y_c2", "u_c1", "u_c2", "u_c1_dot", "u_c2_dot", "t_c")
+INPUT_NAMES = ENCODER_NAMES + REFERENCE_NAMES
+OUTPUT_NAMES = ("tau1", "tau2", "theta_hat1", "theta_hat2", "theta_hat3", "theta_hat4", "s1", "s2")
+
+
+@dataclass(frozen=True)
+class ControllerParameters:
+    """Section V gains: K_s = diag(10, 10), Lambda = diag(4, 4), Gamma = diag(20, 10, 100, 1000)."""
+
+    robot: RobotParameters = RobotParameters()
+    K_s: tuple = (10.0, 10.0)
+    Lambda: tuple = (4.0, 4.0)
+    Gamma: tuple = (20.0, 10.0, 100.0, 1000.0)
+    theta_hat_0: tuple = (0.1, 0.1, 0.1, 0.001)
+    sample_period: float = 0.01
+
+    def __post_init__(self):
+        for name, size in (("K_s", 2), ("Lambda", 2), ("Gamma", 4)):
+            values = tuple(getattr(self, name))
+            if len(values) != size:
+                raise ParameterError(f"DynamicController: parameter {name} = {values!r} must have {size} diagonal entries")
+            object.__setattr__(self, name, tuple(require_positive("DynamicController", f"{name}[{i + 1}]", v)
+                                                 for i, v in enumerate(values)))
+        theta = tuple(float(v) for v in self.theta_hat_0)
+        if len(theta) != 4 or not all(isfinite(v) for v in theta):
+            raise ParameterError(f"DynamicController: parameter theta_hat_0 = {self.theta_hat_0!r} must be 4 finite numbers")
+        object.__setattr__(self, "theta_hat_0", theta)
+        object.__setattr__(self, "sample_period",
+                           require_positive("DynamicController", "sample_period", self.sample_period))
+
+
+class DynamicController:
+    """Adaptive sliding-mode tracking of (y_c, u_c); see the module docstring."""
+
+    inputs = INPUT_NAMES
+    outputs = OUTPUT_NAMES
+
+    def __init__(self, params: ControllerParameters = ControllerParameters()):
+        self.params = params
+        self.clock = Clock("DynamicController", params.sample_period)
+        self._eta_a = params.robot.eta_a
+        for name in INPUT_NAMES:
+            setattr(self, name, 0.0)
+        self.set_state((0, *params.theta_hat_0))
+
+    def evaluate(self) -> None:
+        """Control law (40) at the block's time from the current inputs (no state change)."""
+        inputs = (self.varphi_3, self.phi, self.u1, self.u2, self.y_c1, self.y_c2, self.u_c1, self.u_c2,
+                  self.u_c1_dot, self.u_c2_dot, self.t_c)
+        key = (self.clock.n, inputs)
+        if key == self._key:
+            return
+        check_finite("DynamicController", INPUT_NAMES, inputs)
+        y1, y2, u1, u2, yc1, yc2, uc1, uc2, uc1_dot, uc2_dot, t_c = inputs
+        lam1, lam2 = self.params.Lambda
+        k1, k2 = self.params.K_s
+        dt = self.clock.time - t_c                           # reference segment evaluated at t
+        yc1 += dt * uc1 + 0.5 * dt * dt * uc1_dot
+        yc2 += dt * uc2 + 0.5 * dt * dt * uc2_dot
+        uc1 += dt * uc1_dot
+        uc2 += dt * uc2_dot
+        ey1, ey2 = y1 - yc1, y2 - yc2                         # y_tilde
+        eu1, eu2 = u1 - uc1, u2 - uc2                         # u_tilde
+        s1, s2 = eu1 + lam1 * ey1, eu2 + lam2 * ey2           # (37) s = u_tilde + Lambda y_tilde
+        us1, us2 = uc1 - lam1 * ey1, uc2 - lam2 * ey2         # u_s = u_c - Lambda y_tilde
+        us1_dot, us2_dot = uc1_dot - lam1 * eu1, uc2_dot - lam2 * eu2
+        D = regressor(y2, u2, us1, us2, us1_dot, us2_dot, self._eta_a)   # (38)
+        th = self._theta_hat
+        f1 = sum(d * t for d, t in zip(D[0], th)) - k1 * s1               # Delta Theta_hat - K_s s
+        f2 = sum(d * t for d, t in zip(D[1], th)) - k2 * s2
+        (b11, b12), (_, b22) = input_matrix_inverse(y2, self._eta_a)
+        self.tau1, self.tau2 = b11 * f1 + b12 * f2, b22 * f2              # (40) tau = B^-1 [...]
+        self.s1, self.s2 = s1, s2
+        self._theta_hat_dot = tuple(-(D[0][i] * s1 + D[1][i] * s2) / g    # (40) -Gamma^-1 Delta^T s
+                                    for i, g in enumerate(self.params.Gamma))
+        self._key = key
+
+    def do_step(self, t: float, h: float) -> None:
+        """Advance whole sample periods, integrating the adaptive law with forward Euler."""
+        k = self.clock.ticks_in(t, h)
+        T = self.clock.period
+        for _ in range(k):
+            self.evaluate()
+            self._set_theta_hat(tuple(th + T * d for th, d in zip(self._theta_hat, self._theta_hat_dot)))
+            self.clock.n += 1
+
+    def _set_theta_hat(self, theta_hat):
+        self._theta_hat = theta_hat
+        self.theta_hat1, self.theta_hat2, self.theta_hat3, self.theta_hat4 = theta_hat
+        self._key = None
+
+    def get_state(self):
+        """(sample counter, theta_hat1..4)."""
+        return (self.clock.n, *self._theta_hat)
+
+    def set_state(self, state):
+        self.clock.n = int(state[0])
+        self._set_theta_hat(tuple(float(v) for v in state[1:5]))
+        self.tau1 = self.tau2 = self.s1 = self.s2 = 0.0

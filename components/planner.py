@@ -1,0 +1,145 @@
+"""Motion-planning level: a cubic spline through the waypoints of Section V.
+
+Contract
+--------
+parameters  waypoints ((x, y), ...) [m]; duration t_f [s]; start_heading_deg
+            (tangent clamp at the first waypoint, None for not-a-knot);
+            rho = rho_r + rho_f [m] for the steering reference
+output      Reference at time t: x_rd, y_rd [m], theta_d, phi_d [rad],
+            v_d [m/s], omega_d [rad/s] and their time derivatives up to the
+            order (33)-(34) need, all analytic from the spline.
+
+Choices (docs/reconstruction.md): chord-length time parametrisation scaled to
+t_f, so the reference speed stays near path length / t_f; start tangent clamped
+to 45 deg with that mean speed (the paper's desired start posture); natural end
+condition. Outside [0, t_f] the reference continues along the end tangent at
+constant speed (omega_d = 0), so a run longer than t_f stays defined.
+"""
+
+from dataclasses import dataclass
+from math import atan, atan2, cos, hypot, isfinite, radians, sin, sqrt
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from .errors import ParameterError, require_positive
+
+#: The 11 intermediate points of Section V [m].
+SECTION_V_WAYPOINTS = ((0.0, 0.0), (2.0, 9.0), (5.0, 16.0), (9.0, 20.0), (13.0, 18.0), (14.5, 15.0),
+                       (17.0, 11.0), (22.0, 13.0), (22.0, 20.0), (17.0, 22.0), (13.0, 18.0))
+#: Time to run the path (not given in the paper; ERRATA.md: about 60 m, 45 s keeps v_d >= 1.15 m/s).
+DEFAULT_DURATION = 45.0
+#: Desired start heading of Section V [deg].
+DEFAULT_START_HEADING_DEG = 45.0
+
+
+@dataclass(frozen=True)
+class PlannerParameters:
+    """Waypoints and timing of the reference path."""
+
+    waypoints: tuple = SECTION_V_WAYPOINTS
+    duration: float = DEFAULT_DURATION
+    start_heading_deg: float | None = DEFAULT_START_HEADING_DEG
+
+    def __post_init__(self):
+        pts = tuple(tuple(float(c) for c in p) for p in self.waypoints)
+        if len(pts) < 2 or any(len(p) != 2 for p in pts):
+            raise ParameterError(f"Planner: parameter waypoints = {self.waypoints!r} must be at least two (x, y) pairs")
+        for i, p in enumerate(pts):
+            if not all(isfinite(c) for c in p):
+                raise ParameterError(f"Planner: waypoint {i + 1} = {p!r} must be finite")
+        for i in range(1, len(pts)):
+            if pts[i] == pts[i - 1]:
+                raise ParameterError(f"Planner: waypoints {i} and {i + 1} are both {pts[i]!r}; consecutive waypoints must differ")
+        object.__setattr__(self, "waypoints", pts)
+        object.__setattr__(self, "duration", require_positive("Planner", "duration", self.duration))
+        if self.start_heading_deg is not None and not isfinite(float(self.start_heading_deg)):
+            raise ParameterError(f"Planner: parameter start_heading_deg = {self.start_heading_deg!r} must be finite")
+
+
+def parse_waypoints(text: str) -> tuple:
+    """Parse ``"x1,y1; x2,y2; ..."`` (the FMU's string parameter) into waypoint pairs."""
+    try:
+        pts = tuple(tuple(float(c) for c in item.split(",")) for item in text.split(";") if item.strip())
+    except ValueError:
+        raise ParameterError(f"Planner: parameter waypoints = {text!r} must look like 'x1,y1; x2,y2; ...'") from None
+    if any(len(p) != 2 for p in pts):
+        raise ParameterError(f"Planner: parameter waypoints = {text!r} must look like 'x1,y1; x2,y2; ...'")
+    return pts
+
+
+def format_waypoints(waypoints) -> str:
+    """Inverse of :func:`parse_waypoints`."""
+    return "; ".join(f"{x!r},{y!r}" for x, y in waypoints)
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Reference at one instant; ``*_dot``/``*_ddot`` are first/second time derivatives."""
+
+    t: float
+    x_rd: float
+    y_rd: float
+    theta_d: float
+    phi_d: float
+    v_d: float
+    v_d_dot: float
+    v_d_ddot: float
+    omega_d: float
+    omega_d_dot: float
+    omega_d_ddot: float
+
+
+class Planner:
+    """Cubic-spline reference q_d(t); see the module docstring."""
+
+    def __init__(self, params: PlannerParameters = PlannerParameters(), rho: float = 1.25):
+        self.params = params
+        self.rho = require_positive("Planner", "rho", rho)
+        pts = np.array(params.waypoints)
+        chords = np.hypot(*np.diff(pts, axis=0).T)
+        knots = np.concatenate(([0.0], np.cumsum(chords))) / chords.sum() * params.duration
+        if params.start_heading_deg is None:
+            start = "not-a-knot" if len(pts) > 3 else "natural"
+        else:
+            speed = chords.sum() / params.duration
+            psi = radians(params.start_heading_deg)
+            start = (1, np.array([speed * cos(psi), speed * sin(psi)]))
+        self.spline = CubicSpline(knots, pts, bc_type=(start, "natural"))
+        self._derivatives = [self.spline.derivative(k) for k in (1, 2, 3)]
+        self.path_length = float(chords.sum())
+
+    def flat_outputs(self, t: float):
+        """((x, y), (x', y'), (x'', y''), (x''', y''')) at t, linearly extended outside [0, t_f]."""
+        t_f = self.params.duration
+        tc = min(max(t, 0.0), t_f)
+        p = self.spline(tc)
+        d1, d2, d3 = (d(tc) for d in self._derivatives)
+        if tc != t:
+            p = p + (t - tc) * d1
+            d2 = d3 = np.zeros(2)
+        return p, d1, d2, d3
+
+    def reference(self, t: float) -> Reference:
+        """The desired posture and velocities of Sec. IV-A at time t, with derivatives."""
+        (x, y), (x1, y1), (x2, y2), (x3, y3) = (tuple(float(c) for c in a) for a in self.flat_outputs(t))
+        D = x1 * x1 + y1 * y1                      # v_d^2
+        if not D > 0.0:
+            raise ParameterError(f"Planner: the reference speed is zero at t = {t!r} s; waypoints/timing give no heading")
+        v = sqrt(D)
+        D1 = 2.0 * (x1 * x2 + y1 * y2)
+        D2 = 2.0 * (x2 * x2 + y2 * y2 + x1 * x3 + y1 * y3)
+        v1 = D1 / (2.0 * v)
+        v2 = (D2 / 2.0 - v1 * v1) / v
+        N = x1 * y2 - y1 * x2                      # omega_d = N / D (Sec. IV-A)
+        N1 = x1 * y3 - y1 * x3
+        N2 = x2 * y3 - y2 * x3                     # fourth derivative of a cubic is zero
+        w = N / D
+        w1 = (N1 - w * D1) / D
+        w2 = (N2 - 2.0 * w1 * D1 - w * D2) / D
+        return Reference(t=t, x_rd=x, y_rd=y, theta_d=atan2(y1, x1), phi_d=atan(self.rho * w / v),
+                         v_d=v, v_d_dot=v1, v_d_ddot=v2, omega_d=w, omega_d_dot=w1, omega_d_ddot=w2)
+
+    def sample(self, times):
+        """Vectorised (x_rd, y_rd) at many times, for plots."""
+        return np.array([self.flat_outputs(float(t))[0] for t in times])

@@ -1,0 +1,124 @@
+"""The ``triwheel`` command line: run (more subcommands join as they are built).
+
+Exit codes: 0 ok, 1 simulation failed (results up to the failure are written),
+2 bad usage or bad input, 130 interrupted. User errors print one line, no traceback.
+"""
+
+import argparse
+import sys
+from datetime import datetime
+from pathlib import Path
+
+from ..components.configure import PARAMETERS
+from ..components.errors import TriwheelError
+from .errors import BadUsageError
+from .run import DEFAULT_RECORD_INTERVAL, run_system
+from .scenario import NOISE_PARAMETER, SEED_PARAMETER, section_v_system
+from .values import parse_assignment, parse_value
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        self.print_usage(sys.stderr)
+        raise BadUsageError(message)
+
+
+def _build_parser():
+    parser = _Parser(prog="triwheel", description="Hierarchical multi-rate tracking control of a "
+                     "tri-wheeled robot (Tsai, Wang & Chang) as FMI co-simulation.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    run = sub.add_parser("run", help="run a system (default: the Section V scenario)")
+    run.add_argument("system", nargs="?", help="SSP file or folder (default: the built-in Section V system)")
+    run.add_argument("--t-end", type=float, help="stop time [s] (default: the system's, 45 s for Section V)")
+    run.add_argument("--noise", action="store_true", help="sensor noise on (10 cm, 5 deg)")
+    run.add_argument("--seed", type=int, help="noise seed (default 0)")
+    run.add_argument("--coupling", choices=("sampled", "jacobi"), default="sampled")
+    run.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
+                     help="override a parameter (repeatable)")
+    run.add_argument("--out", type=Path, help="results directory (default: results/<system>-<time>)")
+    run.add_argument("--in-process", action="store_true", help="run the components without FMI (the oracle)")
+    run.add_argument("--record-interval", type=float, default=DEFAULT_RECORD_INTERVAL,
+                     help=f"seconds between recorded rows (default {DEFAULT_RECORD_INTERVAL})")
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
+
+
+def _overrides(args, system, types):
+    out = {}
+    for text in args.set:
+        comp, param, value = parse_assignment(text)
+        if comp not in types:
+            raise BadUsageError(f"--set {text!r}: no component {comp!r} (components: {', '.join(types)})")
+        if param not in types[comp]:
+            raise BadUsageError(f"--set {text!r}: {comp} has no parameter {param!r} "
+                                f"(parameters: {', '.join(types[comp])})")
+        out.setdefault(comp, {})[param] = parse_value(value, types[comp][param], f"--set {comp}.{param}")
+    if args.noise:
+        out.setdefault(NOISE_PARAMETER[0], {})[NOISE_PARAMETER[1]] = True
+    if args.seed is not None:
+        if args.seed < 0:
+            raise BadUsageError(f"--seed {args.seed}: must be >= 0")
+        out.setdefault(SEED_PARAMETER[0], {})[SEED_PARAMETER[1]] = args.seed
+    return out
+
+
+def _parameter_types(system, in_process):
+    if in_process:
+        return {c.name: {s.name: s.type for s in PARAMETERS.get(c.kind, ())} for c in system.components}
+    from .fmu_slave import parameter_types
+    return parameter_types(system)
+
+
+def _cmd_run(args):
+    if args.system:
+        raise BadUsageError("reading a SYSTEM file is not available yet; omit it to run Section V")
+    system = section_v_system()
+    if args.t_end is not None and not args.t_end > system.start_time:
+        raise BadUsageError(f"--t-end {args.t_end!r}: must be > {system.start_time!r} s")
+    system = system.with_parameters(_overrides(args, system, _parameter_types(system, args.in_process)))
+    out = args.out or Path("results") / f"{system.name}-{datetime.now():%Y%m%d-%H%M%S}"
+    result = run_system(system, out, t_end=args.t_end, coupling=args.coupling, in_process=args.in_process,
+                        record_interval=args.record_interval, progress=not args.no_progress)
+    _print_summary(result)
+    return EXIT_OK if result.exit_code == 0 else EXIT_FAILED
+
+
+def _print_summary(result):
+    s = result.summary
+    rows = [("status", s.get("status")), ("error", s.get("error")),
+            ("simulated [s]", s.get("t_reached_s")), ("wall time [s]", s.get("wall_time_s")),
+            ("real-time factor", s.get("realtime_factor")),
+            ("position error final [m]", s.get("position_error_final_m")),
+            ("position error RMS 2nd half [m]", s.get("position_error_rms_m")),
+            ("heading error RMS 2nd half [deg]", s.get("heading_error_rms_deg")),
+            ("steering error RMS 2nd half [deg]", s.get("steering_error_rms_deg")),
+            ("settle time (< 0.2 m) [s]", s.get("settle_time_s")),
+            ("results", str(result.out_dir))]
+    width = max(len(k) for k, _ in rows)
+    for key, value in rows:
+        if value is None and key == "error":
+            continue
+        text = f"{value:.4g}" if isinstance(value, float) else str(value)
+        print(f"{key:<{width}}  {text}")
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``triwheel`` console script; returns the exit code."""
+    parser = _build_parser()
+    try:
+        args = parser.parse_args(argv)
+        return {"run": _cmd_run}[args.command](args)
+    except KeyboardInterrupt:
+        print("triwheel: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except TriwheelError as exc:
+        print(f"triwheel: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except SystemExit as exc:   # --help
+        return int(exc.code or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,141 @@
+"""One run of a system: slaves, master, recorder, then summary and figures in a results directory.
+
+Everything computed before a failure stays on disk: the CSV is written as the run
+goes, and summary.json is written whether the run succeeds or fails.
+"""
+
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..components.configure import PARAMETERS, defaults
+from ..components.planner import parse_waypoints
+from ..components.errors import TriwheelError
+from .errors import BadUsageError, SimulationError
+from .inprocess import InProcessSlave
+from .master import Master
+from .metrics import summarize
+from .plots import error_figure, trajectory_figure
+from .recorder import CsvRecorder
+from .scenario import ROLES, WAYPOINTS_COMPONENT
+
+#: Default recording interval [s]: the controller's rate, fine enough for Fig. 6 and 7.
+DEFAULT_RECORD_INTERVAL = 0.01
+
+
+@dataclass
+class RunResult:
+    """Summary dict, results directory and exit status (0 ok, 1 simulation failed)."""
+
+    summary: dict
+    out_dir: Path
+    exit_code: int
+
+
+def _ticks(value, base, what):
+    n = round(value / base)
+    if n < 1 or abs(n * base - value) > 1e-9 * value:
+        raise BadUsageError(f"{what} = {value!r} s must be a positive whole multiple of the base step {base!r} s")
+    return n
+
+
+def make_slaves(system, in_process: bool, fmu_dir=None) -> dict:
+    """One slave per component: in-process components or FMUs (``fmu_slave``)."""
+    if in_process:
+        return {c.name: InProcessSlave(c.name, c.kind, c.parameters) for c in system.components}
+    from .fmu_slave import FmuSlave
+    return {c.name: FmuSlave.from_component(c, system, fmu_dir) for c in system.components}
+
+
+def parameter_values(system, slaves) -> dict:
+    """Every parameter value a run used, per component (defaults merged with the system's bindings)."""
+    out = {}
+    for c in system.components:
+        slave = slaves.get(c.name)
+        if hasattr(slave, "parameter_values"):
+            out[c.name] = slave.parameter_values()
+        elif c.kind in PARAMETERS:
+            out[c.name] = {**defaults(c.kind), **c.parameters}
+        else:
+            out[c.name] = dict(c.parameters)
+    return out
+
+
+def _progress_bar(total_ticks):
+    if not sys.stderr.isatty():
+        return None, lambda: None
+    from tqdm import tqdm
+    bar = tqdm(total=total_ticks, unit="tick", unit_scale=True, leave=False, desc="simulating")
+
+    def update(done, total):
+        bar.n = done
+        bar.refresh()
+    return update, bar.close
+
+
+def run_system(system, out_dir, *, t_end=None, coupling="sampled", in_process=False, fmu_dir=None,
+               record_interval=DEFAULT_RECORD_INTERVAL, progress=True) -> RunResult:
+    """Run ``system`` and write results.csv, summary.json, the figures and the inputs used to ``out_dir``."""
+    t_end = system.stop_time if t_end is None else t_end
+    if t_end is None or not t_end > system.start_time:
+        raise BadUsageError(f"--t-end = {t_end!r} s must be > the start time {system.start_time!r} s")
+    every = _ticks(record_interval, system.base_step, "record interval")
+    out_dir = Path(out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        probe = out_dir / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise BadUsageError(f"output directory {str(out_dir)!r} cannot be written: {exc.strerror}") from None
+    slaves = make_slaves(system, in_process, fmu_dir)
+    master = Master(system, slaves, coupling)
+    params = parameter_values(system, slaves)
+    (out_dir / "parameters.json").write_text(json.dumps(params, indent=2, sort_keys=True) + "\n")
+    (out_dir / "system.json").write_text(json.dumps(_describe(system), indent=2) + "\n")
+    recorder = CsvRecorder(out_dir / "results.csv", master.names, master.outputs, every, system.base_step)
+    update, close_bar = _progress_bar(round((t_end - system.start_time) / system.base_step)) if progress else (None, lambda: None)
+    status, error = "ok", None
+    try:
+        master.run(t_end, [recorder], update)
+    except SimulationError as exc:
+        status, error = "failed", str(exc)
+    finally:
+        recorder.close()
+        close_bar()
+        try:
+            master.terminate()
+        except SimulationError as exc:
+            status, error = ("failed", error or str(exc))
+    stats = master.stats
+    summary = summarize(recorder.data(), ROLES, system.start_time, t_end) if recorder.rows else {}
+    simulated = stats.ticks * system.base_step
+    summary.update({
+        "t_end_s": t_end, "t_reached_s": system.start_time + simulated, "coupling": coupling,
+        "in_process": in_process, "wall_time_s": stats.wall_time_s,
+        "realtime_factor": simulated / stats.wall_time_s if stats.wall_time_s > 0 else None,
+        "steps": stats.steps, "fmu_time_s": stats.component_time_s, "status": status, "error": error,
+    })
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if recorder.rows and all(col in recorder.columns for col in (ROLES["x"], ROLES["x_d"], ROLES["t_sample"])):
+        data = recorder.data()
+        waypoints = _waypoints(params)
+        trajectory_figure(data, ROLES, waypoints, out_dir / "fig6_trajectory.png")
+        error_figure(data, ROLES, out_dir / "fig7_errors.png")
+    return RunResult(summary, out_dir, 0 if status == "ok" else 1)
+
+
+def _waypoints(params):
+    try:
+        return parse_waypoints(params[WAYPOINTS_COMPONENT]["waypoints"])
+    except (KeyError, TriwheelError):
+        return None
+
+
+def _describe(system) -> dict:
+    return {"name": system.name, "origin": system.origin, "base_step": system.base_step,
+            "start_time": system.start_time, "stop_time": system.stop_time,
+            "components": [{"name": c.name, "source": c.source, "kind": c.kind, "step_size": c.step_size,
+                            "parameters": c.parameters} for c in system.components],
+            "connections": [str(c) for c in system.connections]}

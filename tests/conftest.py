@@ -1,0 +1,20 @@
+"""Shared fixtures."""
+
+import pytest
+
+from triwheel.orchestration import run_system, section_v_system
+
+
+@pytest.fixture(scope="session")
+def section_v_clean(tmp_path_factory):
+    """The full Section V run in process, no noise (about 1.5 s)."""
+    out = tmp_path_factory.mktemp("clean")
+    return run_system(section_v_system(), out, in_process=True, progress=False)
+
+
+@pytest.fixture(scope="session")
+def section_v_noisy(tmp_path_factory):
+    """The full Section V run in process with sensor noise, seed 1."""
+    out = tmp_path_factory.mktemp("noisy")
+    system = section_v_system().with_parameters({"KinematicCompensator": {"noise": True, "seed": 1}})
+    return run_system(system, out, in_process=True, progress=False)
