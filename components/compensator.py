@@ -102,6 +102,9 @@ class KinematicCompensator:
 
     inputs = INPUT_NAMES
     outputs = REFERENCE_NAMES + DIAGNOSTIC_NAMES
+    #: Inputs each output depends on directly: y_c1 (state), t_c and the desired posture (time) on none.
+    dependencies = {name: (() if name in ("y_c1", "t_c", "x_rd", "y_rd", "theta_d", "phi_d") else INPUT_NAMES)
+                    for name in REFERENCE_NAMES + DIAGNOSTIC_NAMES}
 
     def __init__(self, params: CompensatorParameters = CompensatorParameters()):
         self.params = params

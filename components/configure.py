@@ -145,3 +145,44 @@ def build_compensator(values: dict | None = None, resource_dir: str | None = Non
 
 
 BUILDERS = {"Plant": build_plant, "DynamicController": build_controller, "KinematicCompensator": build_compensator}
+
+
+#: Unit and meaning of every input and output, by component kind (FMU variable descriptions).
+SIGNALS = {
+    "Plant": {
+        "tau1": ("N.m", "spin torque on the front wheel"), "tau2": ("N.m", "steering torque on the front wheel"),
+        "x_r": ("m", "x of the rear-axle centre Q_r"), "y_r": ("m", "y of the rear-axle centre Q_r"),
+        "theta": ("rad", "heading (continuous)"), "phi": ("rad", "steering angle y_2"),
+        "varphi_3": ("rad", "front-wheel spin angle y_1"), "u1": ("rad/s", "spin rate varphi_3_dot"),
+        "u2": ("rad/s", "steering rate phi_dot"),
+    },
+    "DynamicController": {
+        "varphi_3": ("rad", "encoder: front-wheel spin angle y_1"), "phi": ("rad", "encoder: steering angle y_2"),
+        "u1": ("rad/s", "encoder: spin rate"), "u2": ("rad/s", "encoder: steering rate"),
+        "y_c1": ("rad", "corrected spin-angle reference at t_c (eq. 34)"),
+        "y_c2": ("rad", "corrected steering reference at t_c (eq. 34)"),
+        "u_c1": ("rad/s", "corrected spin-rate reference at t_c (eq. 33)"),
+        "u_c2": ("rad/s", "corrected steering-rate reference at t_c (eq. 33)"),
+        "u_c1_dot": ("rad/s2", "time derivative of u_c1"), "u_c2_dot": ("rad/s2", "time derivative of u_c2"),
+        "t_c": ("s", "time of the reference segment"),
+        "tau1": ("N.m", "spin torque (eq. 40)"), "tau2": ("N.m", "steering torque (eq. 40)"),
+        "theta_hat1": ("kg.m2", "estimate of eta_a^2 I_1"), "theta_hat2": ("kg.m2", "estimate of I_2"),
+        "theta_hat3": ("kg.m2", "estimate of I_3"), "theta_hat4": ("kg.m2", "estimate of I_m"),
+        "s1": ("rad/s", "sliding variable s_1 (eq. 37)"), "s2": ("rad/s", "sliding variable s_2 (eq. 37)"),
+    },
+    "KinematicCompensator": {
+        "x_r": ("m", "true x of the rear-axle centre"), "y_r": ("m", "true y of the rear-axle centre"),
+        "theta": ("rad", "true heading"),
+        "y_c1": ("rad", "corrected spin-angle reference at t_c (eq. 34)"),
+        "y_c2": ("rad", "corrected steering reference at t_c (eq. 34)"),
+        "u_c1": ("rad/s", "corrected spin-rate reference at t_c (eq. 33)"),
+        "u_c2": ("rad/s", "corrected steering-rate reference at t_c (eq. 33)"),
+        "u_c1_dot": ("rad/s2", "time derivative of u_c1"), "u_c2_dot": ("rad/s2", "time derivative of u_c2"),
+        "t_c": ("s", "time of this reference segment (the sample time)"),
+        "x_rd": ("m", "desired x"), "y_rd": ("m", "desired y"), "theta_d": ("rad", "desired heading"),
+        "phi_d": ("rad", "desired steering angle"), "x_m": ("m", "measured x"), "y_m": ("m", "measured y"),
+        "theta_m": ("rad", "measured heading"), "d_e": ("m", "distance to the desired position"),
+        "los_e": ("rad", "line-of-sight angle"), "theta_e": ("rad", "heading error (eq. 35)"),
+        "delta_v": ("m/s", "speed compensation Delta v"), "delta_omega": ("rad/s", "turn-rate compensation Delta omega"),
+    },
+}

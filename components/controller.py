@@ -62,6 +62,8 @@ class DynamicController:
 
     inputs = INPUT_NAMES
     outputs = OUTPUT_NAMES
+    #: Inputs each output depends on directly: tau and s on all inputs, Theta_hat on none (it is state).
+    dependencies = {name: (() if name.startswith("theta_hat") else INPUT_NAMES) for name in OUTPUT_NAMES}
 
     def __init__(self, params: ControllerParameters = ControllerParameters()):
         self.params = params

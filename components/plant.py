@@ -55,6 +55,8 @@ class Plant:
 
     inputs = INPUT_NAMES
     outputs = STATE_NAMES
+    #: Inputs each output depends on directly (none: the outputs are the state).
+    dependencies = {name: () for name in STATE_NAMES}
 
     def __init__(self, robot: RobotParameters = RobotParameters(),
                  initial: PlantInitialState = PlantInitialState(), internal_step: float = 1e-3):

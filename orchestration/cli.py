@@ -1,4 +1,4 @@
-"""The ``triwheel`` command line: run (more subcommands join as they are built).
+"""The ``triwheel`` command line: run, build.
 
 Exit codes: 0 ok, 1 simulation failed (results up to the failure are written),
 2 bad usage or bad input, 130 interrupted. User errors print one line, no traceback.
@@ -11,6 +11,7 @@ from pathlib import Path
 
 from ..components.configure import PARAMETERS
 from ..components.errors import TriwheelError
+from ..fmus.build import DEFAULT_FMU_DIR, build_all, ensure_built
 from .errors import BadUsageError
 from .run import DEFAULT_RECORD_INTERVAL, run_system
 from .scenario import NOISE_PARAMETER, SEED_PARAMETER, section_v_system
@@ -42,6 +43,10 @@ def _build_parser():
     run.add_argument("--record-interval", type=float, default=DEFAULT_RECORD_INTERVAL,
                      help=f"seconds between recorded rows (default {DEFAULT_RECORD_INTERVAL})")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.add_argument("--fmu-dir", type=Path, default=DEFAULT_FMU_DIR,
+                     help=f"where the FMUs are (built there if missing or out of date; default {DEFAULT_FMU_DIR})")
+    build = sub.add_parser("build", help="build the FMUs")
+    build.add_argument("--out", type=Path, default=DEFAULT_FMU_DIR, help=f"output directory (default {DEFAULT_FMU_DIR})")
     return parser
 
 
@@ -64,11 +69,11 @@ def _overrides(args, system, types):
     return out
 
 
-def _parameter_types(system, in_process):
+def _parameter_types(system, in_process, fmu_dir):
     if in_process:
         return {c.name: {s.name: s.type for s in PARAMETERS.get(c.kind, ())} for c in system.components}
     from .fmu_slave import parameter_types
-    return parameter_types(system)
+    return parameter_types(system, fmu_dir)
 
 
 def _cmd_run(args):
@@ -77,12 +82,22 @@ def _cmd_run(args):
     system = section_v_system()
     if args.t_end is not None and not args.t_end > system.start_time:
         raise BadUsageError(f"--t-end {args.t_end!r}: must be > {system.start_time!r} s")
-    system = system.with_parameters(_overrides(args, system, _parameter_types(system, args.in_process)))
+    fmu_dir = None if args.in_process else ensure_built(args.fmu_dir, log=_note)
+    system = system.with_parameters(_overrides(args, system, _parameter_types(system, args.in_process, fmu_dir)))
     out = args.out or Path("results") / f"{system.name}-{datetime.now():%Y%m%d-%H%M%S}"
     result = run_system(system, out, t_end=args.t_end, coupling=args.coupling, in_process=args.in_process,
-                        record_interval=args.record_interval, progress=not args.no_progress)
+                        fmu_dir=fmu_dir, record_interval=args.record_interval, progress=not args.no_progress)
     _print_summary(result)
     return EXIT_OK if result.exit_code == 0 else EXIT_FAILED
+
+
+def _note(text):
+    print(f"triwheel: {text}", file=sys.stderr)
+
+
+def _cmd_build(args):
+    build_all(args.out, log=_note)
+    return EXIT_OK
 
 
 def _print_summary(result):
@@ -109,7 +124,7 @@ def main(argv=None) -> int:
     parser = _build_parser()
     try:
         args = parser.parse_args(argv)
-        return {"run": _cmd_run}[args.command](args)
+        return {"run": _cmd_run, "build": _cmd_build}[args.command](args)
     except KeyboardInterrupt:
         print("triwheel: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -1,0 +1,132 @@
+"""Build the triwheel FMUs with pythonfmu: one FMU per component, self-contained.
+
+Each FMU carries, in ``resources/``, its slave script and a private copy of the
+components and the glue under a package name unique to that FMU
+(``triwheel_plant_lib`` ...), so it runs in a Python that has numpy and scipy but
+not triwheel, and several triwheel FMUs load together in one process.
+"""
+
+import hashlib
+import json
+import shutil
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+#: Where ``triwheel build`` and ``triwheel run`` put the FMUs unless told otherwise (relative to the cwd).
+DEFAULT_FMU_DIR = Path("build") / "fmus"
+_HERE = Path(__file__).resolve().parent
+_STAMP = "build-stamp.json"
+
+
+@dataclass(frozen=True)
+class FmuSpec:
+    """Model identifier (class name, .fmu name), slave script, private package name."""
+
+    model: str
+    script: str
+    package: str
+
+
+FMUS = (FmuSpec("KinematicCompensator", "triwheel_kinematic_compensator.py", "triwheel_kinematic_compensator_lib"),
+        FmuSpec("DynamicController", "triwheel_dynamic_controller.py", "triwheel_dynamic_controller_lib"),
+        FmuSpec("Plant", "triwheel_plant.py", "triwheel_plant_lib"))
+
+
+def _components_dir() -> Path:
+    from .. import components
+    return Path(components.__file__).resolve().parent
+
+
+def _sources():
+    comp = _components_dir()
+    files = sorted(p for p in comp.rglob("*") if p.is_file() and "__pycache__" not in p.parts)
+    files += sorted(_HERE / name for name in ["__init__.py", "glue.py", "build.py"] + [f.script for f in FMUS])
+    return comp, files
+
+
+def source_digest() -> str:
+    """SHA-256 over the sources an FMU is built from; a changed digest means the FMUs are out of date."""
+    comp, files = _sources()
+    h = hashlib.sha256()
+    for f in files:
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    import pythonfmu
+    h.update(pythonfmu.__version__.encode())
+    return h.hexdigest()
+
+
+def _stage_package(root: Path, spec: FmuSpec) -> Path:
+    pkg = root / spec.package
+    shutil.copytree(_components_dir(), pkg / "components", ignore=shutil.ignore_patterns("__pycache__"))
+    (pkg / "fmus").mkdir()
+    shutil.copy2(_HERE / "glue.py", pkg / "fmus" / "glue.py")
+    (pkg / "fmus" / "__init__.py").write_text('"""FMU glue (private copy)."""\n')
+    (pkg / "__init__.py").write_text(f'"""Private copy of triwheel for the {spec.model} FMU."""\n')
+    return pkg
+
+
+def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
+    """Build one FMU into ``out_dir`` and return its path."""
+    from pythonfmu import FmuBuilder
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=f"triwheel_{spec.model}_") as tmp:
+        tmp = Path(tmp)
+        script = tmp / spec.script
+        shutil.copy2(_HERE / spec.script, script)
+        pkg = _stage_package(tmp, spec)
+        path = FmuBuilder.build_FMU(script, dest=out_dir / f"{spec.model}.fmu", project_files=[pkg],
+                                    canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+    normalize_zip(Path(path))
+    return Path(path)
+
+
+#: Timestamp of every entry in a built FMU, so that rebuilding the same sources gives the same bytes.
+ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+
+
+def normalize_zip(fmu: Path) -> None:
+    """Rewrite the FMU with sorted entries, fixed timestamps and permissions: byte-reproducible."""
+    with zipfile.ZipFile(fmu) as z:
+        items = sorted((i.filename, z.read(i)) for i in z.infolist() if not i.is_dir())
+    tmp = fmu.with_suffix(".tmp")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, data in items:
+            info = zipfile.ZipInfo(name, ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            z.writestr(info, data)
+    tmp.replace(fmu)
+
+
+def build_all(out_dir=DEFAULT_FMU_DIR, log=print) -> list:
+    """Build every FMU into ``out_dir``; writes a stamp with the source digest."""
+    out_dir = Path(out_dir)
+    paths = []
+    for spec in FMUS:
+        paths.append(build_fmu(spec, out_dir))
+        if log:
+            log(f"built {paths[-1]}")
+    (out_dir / _STAMP).write_text(json.dumps({"digest": source_digest(),
+                                              "fmus": [p.name for p in paths]}, indent=2) + "\n")
+    return paths
+
+
+def up_to_date(out_dir=DEFAULT_FMU_DIR) -> bool:
+    """True if every FMU exists in ``out_dir`` and was built from the current sources."""
+    out_dir = Path(out_dir)
+    try:
+        stamp = json.loads((out_dir / _STAMP).read_text())
+    except (OSError, ValueError):
+        return False
+    return stamp.get("digest") == source_digest() and all((out_dir / f"{s.model}.fmu").is_file() for s in FMUS)
+
+
+def ensure_built(out_dir=DEFAULT_FMU_DIR, log=print) -> Path:
+    """Build the FMUs if missing or out of date; return the directory."""
+    if not up_to_date(out_dir):
+        build_all(out_dir, log)
+    return Path(out_dir)

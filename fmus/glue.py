@@ -1,0 +1,179 @@
+"""Glue shared by the triwheel FMUs: variables, lazy evaluation, FMU state, errors.
+
+Each FMU script (``triwheel_plant.py`` ...) defines one :class:`ComponentSlave`
+subclass naming its component kind. Everything here is bookkeeping: read the
+inputs, call the component, write the outputs. The math is in ``components``.
+
+Inside a built FMU this module and the components travel in ``resources/`` as a
+package whose name is unique to the FMU, so several triwheel FMUs load in one
+process without sharing modules.
+"""
+
+import hashlib
+import uuid
+from pathlib import Path
+from xml.etree.ElementTree import SubElement, tostring
+
+from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Integer, Real, String
+from pythonfmu.enums import Fmi2Initial, Fmi2Status, Fmi2Variability
+
+from ..components import DynamicController, KinematicCompensator, Plant
+from ..components.configure import BUILDERS, PARAMETERS, SIGNALS
+from ..components.errors import TriwheelError
+
+COMPONENT_CLASSES = {"Plant": Plant, "DynamicController": DynamicController,
+                     "KinematicCompensator": KinematicCompensator}
+_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+_CAST = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
+
+
+class ComponentSlave(Fmi2Slave):
+    """An FMI 2.0 co-simulation slave around one triwheel component."""
+
+    kind: str = ""            # key into components.configure.BUILDERS
+    default_step: float = 0.0
+    author = "triwheel"
+    license = "MIT"
+    version = "0.1.0"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        cls = COMPONENT_CLASSES[self.kind]
+        self._cls = cls
+        self._params = {s.name: s.default for s in PARAMETERS[self.kind]}
+        self._inputs = {name: 0.0 for name in cls.inputs}
+        self._component = None
+        self._fresh = False
+        self._initialized = False
+        self.default_experiment = DefaultExperiment(start_time=0.0, step_size=self.default_step)
+        for spec in PARAMETERS[self.kind]:
+            self.register_variable(_TYPES[spec.type](
+                spec.name, causality=Fmi2Causality.parameter,
+                variability=Fmi2Variability.tunable if spec.tunable else Fmi2Variability.fixed,
+                description=f"{spec.description}" + (f" [{spec.unit}]" if spec.unit else ""),
+                getter=lambda n=spec.name: self._params[n],
+                setter=lambda v, n=spec.name, t=spec.type: self._set_parameter(n, _CAST[t](v))))
+        signals = SIGNALS[self.kind]
+        for name in cls.inputs:
+            unit, text = signals[name]
+            self.register_variable(Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                                        description=f"{text} [{unit}]", getter=lambda n=name: self._inputs[n],
+                                        setter=lambda v, n=name: self._set_input(n, v)))
+        for name in cls.outputs:
+            unit, text = signals[name]
+            self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                                        initial=Fmi2Initial.calculated, description=f"{text} [{unit}]",
+                                        getter=lambda n=name: self._output(n)))
+
+    # -- values ----------------------------------------------------------------
+    def _set_parameter(self, name, value):
+        self._params[name] = value
+        if self._initialized:                  # a tunable parameter changed during the run
+            self._retune()
+        else:
+            self._component = None             # rebuilt from the new values when next needed
+
+    def _retune(self):
+        state = self._component.get_state()
+        self._component = BUILDERS[self.kind](dict(self._params), **self._builder_kwargs())
+        self._component.set_state(state)
+        self._fresh = False
+
+    def _builder_kwargs(self):
+        return {"resource_dir": self.resources} if self.kind == "KinematicCompensator" else {}
+
+    def _set_input(self, name, value):
+        self._inputs[name] = value
+        self._fresh = False
+
+    def _ensure_component(self):
+        if self._component is None:
+            self._component = BUILDERS[self.kind](dict(self._params), **self._builder_kwargs())
+            self._component.clock.t0 = self._start_time
+            self._fresh = False
+        return self._component
+
+    def _output(self, name):
+        comp = self._ensure_component()
+        if not self._fresh:
+            for key, value in self._inputs.items():
+                setattr(comp, key, value)
+            comp.evaluate()
+            self._fresh = True
+        return getattr(comp, name)
+
+    # -- FMI calls ---------------------------------------------------------------
+    _start_time = 0.0
+
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._start_time = float(start_time or 0.0)
+
+    def exit_initialization_mode(self):
+        # An invalid parameter raises: pythonfmu 0.7.0 turns that into fmi2Fatal and passes the message
+        # to the logger (it has no way to return fmi2Error; logging first would lose the message).
+        self._ensure_component()
+        self._initialized = True
+
+    def do_step(self, current_time, step_size):
+        try:
+            comp = self._ensure_component()
+            for key, value in self._inputs.items():
+                setattr(comp, key, value)
+            comp.do_step(current_time, step_size)
+        except TriwheelError as exc:
+            # fmi2Discard with the reason in the log: the instance stays valid (a raise would be
+            # fmi2Fatal, after which pythonfmu's instance must not even be freed)
+            self.log(f"{self.instance_name}: {exc}", Fmi2Status.error)
+            return False
+        self._fresh = False
+        return True
+
+    # -- FMU state: registered variables plus the component's own state -----------
+    def _get_fmu_state(self):
+        state = {"parameters": dict(self._params), "inputs": dict(self._inputs),
+                 "initialized": self._initialized, "start_time": self._start_time,
+                 "component": list(self._ensure_component().get_state())}
+        return state
+
+    def _set_fmu_state(self, state):
+        self._params = dict(state["parameters"])
+        self._inputs = dict(state["inputs"])
+        self._start_time = state["start_time"]
+        self._component = None
+        self._ensure_component().set_state(tuple(state["component"]))
+        self._initialized = state["initialized"]
+        self._fresh = False
+
+    # -- model description: the truth about outputs and their dependencies ---------
+    def to_xml(self, model_options=dict()):
+        self.guid = "00000000-0000-0000-0000-000000000000"    # replaced by a content hash below
+        root = super().to_xml(model_options)
+        root.attrib.pop("generationDateAndTime", None)          # optional; would differ between rebuilds
+        index = {v.name: i + 1 for i, v in enumerate(self.vars.values())}
+        for node, var in zip(root.find("ModelVariables"), self.vars.values()):
+            real = node.find("Real")
+            if real is not None and real.get("start") is not None:
+                real.set("start", repr(float(var.getter())))   # round-trip exact, not 16 digits
+        structure = root.find("ModelStructure")
+        for child in list(structure):
+            structure.remove(child)
+        outputs = SubElement(structure, "Outputs")
+        initial = SubElement(structure, "InitialUnknowns")
+        for name in self._cls.outputs:
+            deps = self._cls.dependencies[name]
+            SubElement(outputs, "Unknown", index=str(index[name]),
+                       dependencies=" ".join(str(index[d]) for d in deps),
+                       dependenciesKind=" ".join("dependent" for _ in deps))
+            SubElement(initial, "Unknown", index=str(index[name]))
+        root.set("guid", "{%s}" % content_guid(self.resources, tostring(root)))
+        return root
+
+
+def content_guid(resources, xml: bytes) -> str:
+    """A GUID from the FMU's files and model description: same sources, same GUID."""
+    h = hashlib.sha256(xml)
+    for path in sorted(Path(resources).rglob("*")) if resources else ():
+        if path.is_file() and "__pycache__" not in path.parts:
+            h.update(path.relative_to(resources).as_posix().encode())
+            h.update(path.read_bytes())
+    return str(uuid.uuid5(uuid.NAMESPACE_URL, h.hexdigest()))

@@ -1,0 +1,14 @@
+"""FMU ``KinematicCompensator``: fuzzy compensator (33)-(35), Table I, with the spline planner, 10 Hz."""
+
+try:                                   # inside the FMU: the package that travels in resources/
+    from triwheel_kinematic_compensator_lib.fmus.glue import ComponentSlave
+except ImportError:                    # from the source tree / an installed triwheel
+    from triwheel.fmus.glue import ComponentSlave
+
+
+class KinematicCompensator(ComponentSlave):
+    """Fuzzy kinematic compensator and motion planner: posture in, corrected reference segment out."""
+
+    kind = "KinematicCompensator"
+    default_step = 1e-1
+    description = "Fuzzy kinematic compensator (eqs. 33-35, Table I) with the cubic-spline motion planner"

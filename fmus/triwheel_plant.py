@@ -1,0 +1,14 @@
+"""FMU ``Plant``: the robot, reduced Appell dynamics (36) and kinematics (32), 1 kHz."""
+
+try:                                   # inside the FMU: the package that travels in resources/
+    from triwheel_plant_lib.fmus.glue import ComponentSlave
+except ImportError:                    # from the source tree / an installed triwheel
+    from triwheel.fmus.glue import ComponentSlave
+
+
+class Plant(ComponentSlave):
+    """Tri-wheeled robot of Tsai, Wang and Chang: inputs tau1, tau2; outputs posture, spin, steering."""
+
+    kind = "Plant"
+    default_step = 1e-3
+    description = "Tri-wheeled robot: reduced Appell dynamics (eq. 31/36) and nonholonomic kinematics (eq. 32)"

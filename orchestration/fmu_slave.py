@@ -1,0 +1,229 @@
+"""FMU-backed slaves on fmpy: the same interface as the in-process slaves.
+
+fmpy does the FMI binding (``read_model_description``, ``extract``,
+``FMU2Slave``); this module adds what a master needs around it: checked
+extraction, parameter start values by type, preallocated value buffers, the
+FMU's log messages attached to every error.
+"""
+
+import ctypes
+import shutil
+import tempfile
+import zipfile
+from pathlib import Path, PurePosixPath
+
+from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
+from fmpy.logging import addLoggerProxy
+
+from .errors import BadSystemError, SimulationError
+
+_STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
+
+
+def check_archive(path: Path) -> None:
+    """Refuse a file that is not a zip, or whose entries escape the extraction folder."""
+    if not path.is_file():
+        raise BadSystemError(f"{path}: FMU file not found")
+    if not zipfile.is_zipfile(path):
+        raise BadSystemError(f"{path}: not an FMU (not a zip archive)")
+    with zipfile.ZipFile(path) as zf:
+        for name in zf.namelist():
+            p = PurePosixPath(name.replace("\\", "/"))
+            if p.is_absolute() or ".." in p.parts or (p.parts and ":" in p.parts[0]):
+                raise BadSystemError(f"{path}: entry {name!r} escapes the FMU folder; refusing to extract")
+
+
+def describe(path: Path):
+    """The model description of an FMU 2.0 co-simulation file, checked."""
+    path = Path(path)
+    check_archive(path)
+    try:
+        md = read_model_description(str(path), validate=False)
+    except Exception as exc:  # noqa: BLE001 - fmpy raises many kinds for a broken modelDescription.xml
+        raise BadSystemError(f"{path}: cannot read modelDescription.xml ({exc})") from None
+    if md.fmiVersion != "2.0":
+        raise BadSystemError(f"{path}: FMI version {md.fmiVersion} is not supported (expected 2.0)")
+    if md.coSimulation is None:
+        raise BadSystemError(f"{path}: not a co-simulation FMU (model exchange only)")
+    return md
+
+
+def resolve_fmu(component, system, fmu_dir=None) -> Path:
+    """The FMU file of a component: its source relative to the system file, else in ``fmu_dir``."""
+    src = Path(component.source)
+    candidates = [src] if src.is_absolute() else []
+    if fmu_dir is not None:
+        candidates.append(Path(fmu_dir) / src.name)
+    if not src.is_absolute() and system.origin and not system.origin.startswith("<"):
+        candidates.append(Path(system.origin).parent / src)
+    candidates.append(src)
+    for c in candidates:
+        if c.is_file():
+            return c
+    raise BadSystemError(f"{system.origin}: component {component.name}: FMU {component.source!r} not found "
+                         f"(looked in {', '.join(str(c.parent) for c in candidates)})")
+
+
+def parameter_types(system, fmu_dir=None) -> dict:
+    """{component: {parameter: FMI type}} read from each component's FMU."""
+    out = {}
+    for c in system.components:
+        md = describe(resolve_fmu(c, system, fmu_dir))
+        out[c.name] = {v.name: v.type for v in md.modelVariables if v.causality == "parameter"}
+    return out
+
+
+class FmuSlave:
+    """One FMU instance behind the master's slave interface."""
+
+    def __init__(self, name: str, path: Path, parameters: dict):
+        self.name, self.path = name, Path(path)
+        self.md = describe(self.path)
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.input_names = tuple(v.name for v in self.md.modelVariables if v.causality == "input")
+        self.output_names = tuple(v.name for v in self.md.modelVariables if v.causality == "output")
+        self.parameters = dict(parameters)
+        self.messages = []
+        self._fatal = False
+        for pname, value in self.parameters.items():
+            var = self.variables.get(pname)
+            if var is None or var.causality != "parameter":
+                raise BadSystemError(f"component {name}: {self.path.name} has no parameter {pname!r}")
+        self._unzipdir = tempfile.mkdtemp(prefix=f"triwheel_{name}_")
+        from fmpy import extract
+        extract(str(self.path), self._unzipdir)
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.allocateMemory = defaultCallbacks.allocateMemory
+        self._callbacks.freeMemory = defaultCallbacks.freeMemory
+        addLoggerProxy(ctypes.byref(self._callbacks))
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzipdir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        self._guard("fmi2Instantiate", lambda: self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True), 0.0)
+        self._alive = True
+        self._guard("set parameters", self._apply_parameters, 0.0)
+        self._in_vr = self._out_vr = None
+
+    @classmethod
+    def from_component(cls, component, system, fmu_dir=None) -> "FmuSlave":
+        return cls(component.name, resolve_fmu(component, system, fmu_dir), component.parameters)
+
+    def _log(self, env, instance, status, category, message):
+        text = message.decode("utf-8", "replace") if message else ""
+        self.messages.append((_STATUS[status] if 0 <= status < len(_STATUS) else str(status), text))
+
+    def _guard(self, call, fn, t):
+        """Run an FMI call; an error becomes a SimulationError carrying the FMU's last error message."""
+        seen = len(self.messages)
+        try:
+            return fn()
+        except FMICallException as exc:
+            if exc.status >= 4:
+                self._fatal = True          # pythonfmu: such an instance must not be freed (double free)
+            logged = [m for s, m in self.messages[seen:] if s in ("error", "fatal")] or \
+                     [m for _, m in self.messages[seen:]]
+            detail = logged[-1] if logged else f"{exc.function} returned {_STATUS[exc.status]}"
+            raise SimulationError(self.name, call, t, detail) from None
+
+    def _apply_parameters(self):
+        for pname, value in self.parameters.items():
+            var = self.variables[pname]
+            vr = [var.valueReference]
+            if var.type == "Real":
+                self.fmu.setReal(vr, [float(value)])
+            elif var.type == "Integer":
+                self.fmu.setInteger(vr, [int(value)])
+            elif var.type == "Boolean":
+                self.fmu.setBoolean(vr, [bool(value)])
+            else:
+                self.fmu.setString(vr, [str(value)])
+
+    def parameter_values(self) -> dict:
+        """Every parameter's current value, read back from the FMU."""
+        out = {}
+        for v in self.md.modelVariables:
+            if v.causality != "parameter":
+                continue
+            getter = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger,
+                      "Boolean": self.fmu.getBoolean, "String": self.fmu.getString}[v.type]
+            value = getter([v.valueReference])[0]
+            out[v.name] = value.decode() if isinstance(value, bytes) else value
+        return out
+
+    # -- the slave interface -----------------------------------------------------
+    def bind(self, inputs, outputs) -> None:
+        for names, what in ((inputs, "input"), (outputs, "output")):
+            for n in names:
+                v = self.variables.get(n)
+                if v is None or v.causality != what:
+                    raise BadSystemError(f"component {self.name}: {self.path.name} has no {what} {n!r}")
+                if v.type != "Real":
+                    raise BadSystemError(f"component {self.name}: {what} {n!r} is {v.type}; only Real connects")
+        vr_t = ctypes.c_uint * max(1, len(inputs))
+        self._in_vr = vr_t(*[self.variables[n].valueReference for n in inputs])
+        self._in_n = len(inputs)
+        self._in_buf = (ctypes.c_double * max(1, len(inputs)))()
+        self._out_vr = (ctypes.c_uint * max(1, len(outputs)))(*[self.variables[n].valueReference for n in outputs])
+        self._out_n = len(outputs)
+        self._out_buf = (ctypes.c_double * max(1, len(outputs)))()
+
+    def initialize(self, start_time: float) -> None:
+        self._t = start_time
+        self._guard("fmi2SetupExperiment", lambda: self.fmu.setupExperiment(startTime=start_time), start_time)
+        self._guard("fmi2EnterInitializationMode", self.fmu.enterInitializationMode, start_time)
+        self._in_init = True
+
+    def _leave_init(self):
+        if self._in_init:
+            self._in_init = False
+            self._guard("fmi2ExitInitializationMode", self.fmu.exitInitializationMode, self._t)
+
+    def set_inputs(self, values) -> None:
+        if self._in_n:
+            self._in_buf[:self._in_n] = values
+            self._guard("fmi2SetReal", lambda: self.fmu.fmi2SetReal(self.fmu.component, self._in_vr, self._in_n,
+                                                                     self._in_buf), self._t)
+
+    def get_outputs(self) -> list:
+        if not self._out_n:
+            return []
+        self._guard("fmi2GetReal", lambda: self.fmu.fmi2GetReal(self.fmu.component, self._out_vr, self._out_n,
+                                                                 self._out_buf), self._t)
+        return self._out_buf[:self._out_n]
+
+    def do_step(self, t: float, h: float) -> None:
+        self._leave_init()
+        self._t = t
+        self._guard("fmi2DoStep", lambda: self.fmu.doStep(t, h), t)
+        self._t = t + h
+
+    def terminate(self) -> None:
+        if not getattr(self, "_alive", False):
+            return
+        self._alive = False
+        try:
+            if not self._fatal:
+                try:
+                    self._leave_init()
+                    self.fmu.terminate()
+                except (FMICallException, SimulationError):
+                    pass
+                self._free()
+        finally:
+            shutil.rmtree(self._unzipdir, ignore_errors=True)
+
+    def _free(self):
+        """Free the instance, then release pythonfmu's interpreter handle while it is still valid.
+
+        pythonfmu 0.7.0 keeps a static shared_ptr and a library destructor that resets it; dlclose
+        never unloads its .so, so at process exit the destructor wrote to freed memory (the
+        "corrupted double-linked list" abort). finalizePythonInterpreter resets it in time; each
+        instance has its own extracted copy of the library, so this is its last instance.
+        """
+        self.fmu.fmi2FreeInstance(self.fmu.component)
+        finalize = getattr(self.fmu.dll, "finalizePythonInterpreter", None)
+        if finalize is not None:
+            finalize()
+        self.fmu.freeLibrary()
