@@ -128,10 +128,15 @@ def build_controller(values: dict | None = None) -> DynamicController:
     return DynamicController(controller_parameters(values))
 
 
-def build_compensator(values: dict | None = None, resource_dir: str | None = None) -> KinematicCompensator:
-    """A :class:`KinematicCompensator` from flat parameters; a relative rule_file is looked up in resource_dir."""
+def build_compensator(values: dict | None = None, resource_dir: str | None = None,
+                      default_rule_file: str | None = None) -> KinematicCompensator:
+    """A :class:`KinematicCompensator` from flat parameters.
+
+    A relative rule_file is looked up in ``resource_dir`` first; an empty one means
+    ``default_rule_file``, or the packaged Table I when that is None.
+    """
     v = _complete("KinematicCompensator", values or {})
-    rule_file = v["rule_file"] or None
+    rule_file = v["rule_file"] or default_rule_file
     if rule_file and resource_dir:
         from pathlib import Path
         candidate = Path(resource_dir) / rule_file

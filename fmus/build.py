@@ -1,14 +1,17 @@
 """Build the triwheel FMUs with pythonfmu: one FMU per component, self-contained.
 
 Each FMU carries, in ``resources/``, its slave script and a private copy of the
-components and the glue under a package name unique to that FMU
-(``triwheel_plant_lib`` ...), so it runs in a Python that has numpy and scipy but
-not triwheel, and several triwheel FMUs load together in one process.
+components and the glue under a package name unique to that FMU and build
+(``triwheel_plant_lib_<digest>`` ...), so it runs in a Python that has numpy and
+scipy but not triwheel, and several triwheel FMUs, even of different builds, load
+together in one process (pythonfmu runs them all in the host's interpreter).
 """
 
 import hashlib
 import json
 import shutil
+import subprocess
+import sys
 import tempfile
 import zipfile
 from dataclasses import dataclass
@@ -58,8 +61,8 @@ def source_digest() -> str:
     return h.hexdigest()
 
 
-def _stage_package(root: Path, spec: FmuSpec) -> Path:
-    pkg = root / spec.package
+def _stage_package(root: Path, spec: FmuSpec, package: str) -> Path:
+    pkg = root / package
     shutil.copytree(_components_dir(), pkg / "components", ignore=shutil.ignore_patterns("__pycache__"))
     (pkg / "fmus").mkdir()
     shutil.copy2(_HERE / "glue.py", pkg / "fmus" / "glue.py")
@@ -69,19 +72,36 @@ def _stage_package(root: Path, spec: FmuSpec) -> Path:
 
 
 def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
-    """Build one FMU into ``out_dir`` and return its path."""
-    from pythonfmu import FmuBuilder
-    out_dir = Path(out_dir)
+    """Build one FMU into ``out_dir`` (in a child process) and return its path.
+
+    pythonfmu imports the slave script to write the model description; doing that in
+    a child keeps those modules (whose files are deleted after the build) out of this
+    process, where a later FMU instance would otherwise pick them up.
+    """
+    out_dir = Path(out_dir).resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
+    code = "import sys; from triwheel.fmus.build import _build_here; _build_here(sys.argv[1], sys.argv[2])"
+    proc = subprocess.run([sys.executable, "-c", code, spec.model, str(out_dir)], capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"building {spec.model}.fmu failed:\n{proc.stderr.strip()}")
+    return out_dir / f"{spec.model}.fmu"
+
+
+def _build_here(model: str, out_dir: str) -> None:
+    """Stage the sources with build-unique module names and run pythonfmu (called in a child process)."""
+    from pythonfmu import FmuBuilder
+    spec = next(s for s in FMUS if s.model == model)
+    tag = source_digest()[:10]
+    # names unique to this build, so FMUs of different builds can share a process
+    package, script_name = f"{spec.package}_{tag}", f"{Path(spec.script).stem}_{tag}.py"
     with tempfile.TemporaryDirectory(prefix=f"triwheel_{spec.model}_") as tmp:
         tmp = Path(tmp)
-        script = tmp / spec.script
-        shutil.copy2(_HERE / spec.script, script)
-        pkg = _stage_package(tmp, spec)
-        path = FmuBuilder.build_FMU(script, dest=out_dir / f"{spec.model}.fmu", project_files=[pkg],
+        script = tmp / script_name
+        script.write_text((_HERE / spec.script).read_text().replace(spec.package, package))
+        _stage_package(tmp, spec, package)
+        path = FmuBuilder.build_FMU(script, dest=Path(out_dir) / f"{spec.model}.fmu", project_files=[tmp / package],
                                     canGetAndSetFMUstate=True, canSerializeFMUstate=True)
     normalize_zip(Path(path))
-    return Path(path)
 
 
 #: Timestamp of every entry in a built FMU, so that rebuilding the same sources gives the same bytes.

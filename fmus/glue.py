@@ -20,6 +20,7 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status, Fmi2Variability
 from ..components import DynamicController, KinematicCompensator, Plant
 from ..components.configure import BUILDERS, PARAMETERS, SIGNALS
 from ..components.errors import TriwheelError
+from ..components.fuzzy import DEFAULT_RULE_FILE
 
 COMPONENT_CLASSES = {"Plant": Plant, "DynamicController": DynamicController,
                      "KinematicCompensator": KinematicCompensator}
@@ -80,7 +81,13 @@ class ComponentSlave(Fmi2Slave):
         self._fresh = False
 
     def _builder_kwargs(self):
-        return {"resource_dir": self.resources} if self.kind == "KinematicCompensator" else {}
+        if self.kind != "KinematicCompensator":
+            return {}
+        # Data files are read from this instance's own resources: the package's modules may have
+        # been imported from another instance's folder, deleted since (modules stay cached).
+        package = __package__.rsplit(".", 1)[0]
+        own = Path(self.resources or ".") / package / "components" / "data" / DEFAULT_RULE_FILE
+        return {"resource_dir": self.resources, "default_rule_file": str(own) if own.is_file() else None}
 
     def _set_input(self, name, value):
         self._inputs[name] = value

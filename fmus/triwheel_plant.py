@@ -6,6 +6,13 @@ except ImportError:                    # from the source tree / an installed tri
     from triwheel.fmus.glue import ComponentSlave
 
 
+# pythonfmu 0.7.0 re-executes this script at every instantiation and then drops one reference to
+# the module's namespace too many (Py_DECREF of the borrowed PyModule_GetDict result in findClass).
+# Unbalanced, the namespace is freed while in use: a second instance fails or crashes, and the
+# interpreter frees it again at exit. One reference held per execution keeps the count right.
+globals().setdefault("_NAMESPACE_REFS", []).append(globals())
+
+
 class Plant(ComponentSlave):
     """Tri-wheeled robot of Tsai, Wang and Chang: inputs tau1, tau2; outputs posture, spin, steering."""
 

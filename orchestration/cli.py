@@ -1,4 +1,4 @@
-"""The ``triwheel`` command line: run, build.
+"""The ``triwheel`` command line: run, build, info, validate.
 
 Exit codes: 0 ok, 1 simulation failed (results up to the failure are written),
 2 bad usage or bad input, 130 interrupted. User errors print one line, no traceback.
@@ -6,6 +6,8 @@ Exit codes: 0 ok, 1 simulation failed (results up to the failure are written),
 
 import argparse
 import sys
+
+from fmpy.validation import validate_fmu
 from datetime import datetime
 from pathlib import Path
 
@@ -14,7 +16,11 @@ from ..components.errors import TriwheelError
 from ..fmus.build import DEFAULT_FMU_DIR, build_all, ensure_built
 from .errors import BadUsageError
 from .run import DEFAULT_RECORD_INTERVAL, run_system
-from .scenario import NOISE_PARAMETER, SEED_PARAMETER, section_v_system
+from .errors import BadSystemError
+from .fmu_slave import describe
+from .scenario import NOISE_PARAMETER, SEED_PARAMETER, section_v_path
+from .ssp import read_system
+from .validate import validate_system
 from .values import parse_assignment, parse_value
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -45,6 +51,11 @@ def _build_parser():
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--fmu-dir", type=Path, default=DEFAULT_FMU_DIR,
                      help=f"where the FMUs are (built there if missing or out of date; default {DEFAULT_FMU_DIR})")
+    info = sub.add_parser("info", help="variables of an FMU, or components and connections of a system")
+    info.add_argument("target", nargs="?", help="an .fmu, or an SSP file/folder (default: Section V)")
+    val = sub.add_parser("validate", help="fmpy validation of the FMUs plus the system checks")
+    val.add_argument("target", nargs="?", help="an .fmu, or an SSP file/folder (default: Section V)")
+    val.add_argument("--fmu-dir", type=Path, default=DEFAULT_FMU_DIR, help="where to look for FMUs")
     build = sub.add_parser("build", help="build the FMUs")
     build.add_argument("--out", type=Path, default=DEFAULT_FMU_DIR, help=f"output directory (default {DEFAULT_FMU_DIR})")
     return parser
@@ -76,13 +87,19 @@ def _parameter_types(system, in_process, fmu_dir):
     return parameter_types(system, fmu_dir)
 
 
+def _load(path):
+    """(System, connectors) from a path, or the shipped Section V system."""
+    return read_system(path) if path else read_system(section_v_path())
+
+
 def _cmd_run(args):
-    if args.system:
-        raise BadUsageError("reading a SYSTEM file is not available yet; omit it to run Section V")
-    system = section_v_system()
+    system, connectors = _load(args.system)
     if args.t_end is not None and not args.t_end > system.start_time:
         raise BadUsageError(f"--t-end {args.t_end!r}: must be > {system.start_time!r} s")
     fmu_dir = None if args.in_process else ensure_built(args.fmu_dir, log=_note)
+    if not args.in_process:
+        for warning in validate_system(system, connectors, fmu_dir, check_fmus=False):
+            _note(f"warning: {warning}")
     system = system.with_parameters(_overrides(args, system, _parameter_types(system, args.in_process, fmu_dir)))
     out = args.out or Path("results") / f"{system.name}-{datetime.now():%Y%m%d-%H%M%S}"
     result = run_system(system, out, t_end=args.t_end, coupling=args.coupling, in_process=args.in_process,
@@ -93,6 +110,50 @@ def _cmd_run(args):
 
 def _note(text):
     print(f"triwheel: {text}", file=sys.stderr)
+
+
+def _cmd_info(args):
+    target = Path(args.target) if args.target else None
+    if target and target.suffix.lower() == ".fmu":
+        md = describe(target)
+        print(f"{target.name}: {md.modelName} (FMI {md.fmiVersion}, co-simulation, "
+              f"default step {md.defaultExperiment.stepSize if md.defaultExperiment else '?'} s)")
+        print(f"  {md.description or ''}")
+        for causality in ("parameter", "input", "output"):
+            vars_ = [v for v in md.modelVariables if v.causality == causality]
+            print(f"{causality}s ({len(vars_)}):")
+            for v in vars_:
+                start = f" = {v.start}" if v.start is not None else ""
+                print(f"  {v.name:<20} {v.type:<8}{start:<28} {v.description or ''}")
+        return EXIT_OK
+    system, _ = _load(target)
+    print(f"system {system.name} ({system.origin}): base step {system.base_step} s, "
+          f"start {system.start_time} s, stop {system.stop_time} s")
+    factors = system.step_factors()
+    for c in system.components:
+        params = ", ".join(f"{k}={v!r}" for k, v in c.parameters.items()) or "defaults"
+        print(f"  {c.name:<22} step {c.step_size} s (x{factors[c.name]})  {Path(c.source).name}  [{params}]")
+    print(f"connections ({len(system.connections)}):")
+    for conn in system.connections:
+        print(f"  {conn}")
+    return EXIT_OK
+
+
+def _cmd_validate(args):
+    target = Path(args.target) if args.target else None
+    if target and target.suffix.lower() == ".fmu":
+        describe(target)
+        problems = validate_fmu(str(target))
+        if problems:
+            raise BadSystemError(f"{target}: " + "; ".join(problems))
+        print(f"{target}: valid")
+        return EXIT_OK
+    system, connectors = _load(target)
+    fmu_dir = ensure_built(args.fmu_dir, log=_note) if not target else args.fmu_dir
+    for warning in validate_system(system, connectors, fmu_dir):
+        _note(f"warning: {warning}")
+    print(f"{system.origin}: valid ({len(system.components)} components, {len(system.connections)} connections)")
+    return EXIT_OK
 
 
 def _cmd_build(args):
@@ -124,7 +185,10 @@ def main(argv=None) -> int:
     parser = _build_parser()
     try:
         args = parser.parse_args(argv)
-        return {"run": _cmd_run, "build": _cmd_build}[args.command](args)
+        return {"run": _cmd_run, "build": _cmd_build, "info": _cmd_info,
+                "validate": _cmd_validate}[args.command](args)
+    except BrokenPipeError:     # output piped into e.g. head
+        return EXIT_OK
     except KeyboardInterrupt:
         print("triwheel: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

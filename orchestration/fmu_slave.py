@@ -7,6 +7,7 @@ FMU's log messages attached to every error.
 """
 
 import ctypes
+import re
 import shutil
 import tempfile
 import zipfile
@@ -20,6 +21,15 @@ from fmpy.logging import addLoggerProxy
 from .errors import BadSystemError, SimulationError
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
+
+
+_PY_EXCEPTION = re.compile(r"Fatal py exception encountered: \[\w+\] \w+\s+(\w+)\((['\"])(.*)\2\)\s*$", re.S)
+
+
+def _clean(message: str) -> str:
+    """pythonfmu's "Fatal py exception encountered: [call] ...\nError('text')" as just the text."""
+    m = _PY_EXCEPTION.search(message)
+    return m.group(3) if m else message.strip()
 
 
 def check_archive(path: Path) -> None:
@@ -124,7 +134,7 @@ class FmuSlave:
                 self._fatal = True          # pythonfmu: such an instance must not be freed (double free)
             logged = [m for s, m in self.messages[seen:] if s in ("error", "fatal")] or \
                      [m for _, m in self.messages[seen:]]
-            detail = logged[-1] if logged else f"{exc.function} returned {_STATUS[exc.status]}"
+            detail = _clean(logged[-1]) if logged else f"{exc.function} returned {_STATUS[exc.status]}"
             raise SimulationError(self.name, call, t, detail) from None
 
     def _apply_parameters(self):

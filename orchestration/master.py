@@ -112,18 +112,18 @@ class Master:
                                  f"{h!r} s after the start time {t0!r} s")
         wall0 = perf_counter()
         n = len(self.slaves)
-        for i in range(n):                                   # initialisation in dependency (hierarchy) order
-            self._call(i, "initialize", t0, self.slaves[i].initialize, t0)
-        for i in range(n):
-            self._publish(i, t0)
-        self._held = [[None] * len(tr) for tr in self.transfers]
-        for i in range(n):
-            self._feed(i, 0, t0)
-            self._publish(i, t0)
         sampled = self.coupling == "sampled"
         every = max(1, K // 200)
         k = 0
         try:
+            for i in range(n):                               # initialisation in dependency (hierarchy) order
+                self._call(i, "initialize", t0, self.slaves[i].initialize, t0)
+            for i in range(n):
+                self._publish(i, t0)
+            self._held = [[None] * len(tr) for tr in self.transfers]
+            for i in range(n):
+                self._feed(i, 0, t0)
+                self._publish(i, t0)
             for k in range(K + 1):
                 t = t0 + k * h
                 due = [i for i in range(n) if k % self.factors[i] == 0]

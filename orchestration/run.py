@@ -19,6 +19,7 @@ from .metrics import summarize
 from .plots import error_figure, trajectory_figure
 from .recorder import CsvRecorder
 from .scenario import ROLES, WAYPOINTS_COMPONENT
+from .ssp import SSD_NAME, write_ssd
 
 #: Default recording interval [s]: the controller's rate, fine enough for Fig. 6 and 7.
 DEFAULT_RECORD_INTERVAL = 0.01
@@ -76,7 +77,8 @@ def _progress_bar(total_ticks):
 
 def run_system(system, out_dir, *, t_end=None, coupling="sampled", in_process=False, fmu_dir=None,
                record_interval=DEFAULT_RECORD_INTERVAL, progress=True) -> RunResult:
-    """Run ``system`` and write results.csv, summary.json, the figures and the inputs used to ``out_dir``."""
+    """Run ``system`` and write results.csv, summary.json, the figures, parameters.json and the
+    system that ran (SystemStructure.ssd, with every override as a parameter binding) to ``out_dir``."""
     t_end = system.stop_time if t_end is None else t_end
     if t_end is None or not t_end > system.start_time:
         raise BadUsageError(f"--t-end = {t_end!r} s must be > the start time {system.start_time!r} s")
@@ -93,7 +95,7 @@ def run_system(system, out_dir, *, t_end=None, coupling="sampled", in_process=Fa
     master = Master(system, slaves, coupling)
     params = parameter_values(system, slaves)
     (out_dir / "parameters.json").write_text(json.dumps(params, indent=2, sort_keys=True) + "\n")
-    (out_dir / "system.json").write_text(json.dumps(_describe(system), indent=2) + "\n")
+    write_ssd(system, out_dir / SSD_NAME)
     recorder = CsvRecorder(out_dir / "results.csv", master.names, master.outputs, every, system.base_step)
     update, close_bar = _progress_bar(round((t_end - system.start_time) / system.base_step)) if progress else (None, lambda: None)
     status, error = "ok", None
@@ -131,11 +133,3 @@ def _waypoints(params):
         return parse_waypoints(params[WAYPOINTS_COMPONENT]["waypoints"])
     except (KeyError, TriwheelError):
         return None
-
-
-def _describe(system) -> dict:
-    return {"name": system.name, "origin": system.origin, "base_step": system.base_step,
-            "start_time": system.start_time, "stop_time": system.stop_time,
-            "components": [{"name": c.name, "source": c.source, "kind": c.kind, "step_size": c.step_size,
-                            "parameters": c.parameters} for c in system.components],
-            "connections": [str(c) for c in system.connections]}

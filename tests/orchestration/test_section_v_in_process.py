@@ -36,7 +36,7 @@ def test_noisy_run_stays_on_the_path(section_v_noisy):
 
 def test_results_directory_is_complete(section_v_clean):
     out = section_v_clean.out_dir
-    for name in ("results.csv", "summary.json", "parameters.json", "system.json",
+    for name in ("results.csv", "summary.json", "parameters.json", "SystemStructure.ssd",
                  "fig6_trajectory.png", "fig7_errors.png"):
         assert (out / name).stat().st_size > 0, name
     header = (out / "results.csv").read_text().splitlines()[0].split(",")

@@ -1,0 +1,135 @@
+"""The master algorithm with mock slaves: when each slave steps and when each value moves.
+
+The expected ticks below were written by hand from the rules (a slave with step
+factor n steps when tick % n == 0; a value moves only when both ends are at a
+communication point), not printed from the code.
+"""
+
+import pytest
+
+from triwheel.orchestration import Component, Connection, Master, System
+from triwheel.orchestration.errors import BadSystemError, SimulationError
+
+H = 0.5  # base step; a power of two keeps every tick time exact
+
+
+class Clock:
+    """Mock with no direct feedthrough: its output y is the time it has reached."""
+
+    def __init__(self, name, feedthrough=False, fail_at=None):
+        self.name, self.feedthrough, self.fail_at = name, feedthrough, fail_at
+        self.input_names, self.output_names = ("u",), ("y",)
+        self.steps, self.seen = [], []          # tick times of do_step; (time, input) at every set
+
+    def bind(self, inputs, outputs):
+        self.bound = (tuple(inputs), tuple(outputs))
+
+    def initialize(self, t0):
+        self.t, self.u = t0, -1.0
+
+    def set_inputs(self, values):
+        self.u = values[0] if values else self.u
+        self.seen.append((self.t, self.u))
+
+    def get_outputs(self):
+        return [self.u if self.feedthrough else self.t]
+
+    def do_step(self, t, h):
+        if self.fail_at is not None and t >= self.fail_at:
+            raise RuntimeError("injected fault")
+        self.steps.append(t)
+        self.t = t + h
+
+    def terminate(self):
+        pass
+
+
+def _system(steps, connections):
+    comps = tuple(Component(n, f"{n}.fmu", n, s * H) for n, s in steps)
+    return System("mock", comps, tuple(Connection(*c) for c in connections), H)
+
+
+def _ticks(times):
+    return [round(t / H) for t in times]
+
+
+@pytest.mark.parametrize("coupling", ["sampled", "jacobi"])
+def test_step_and_transfer_ticks_at_factors_1_2_3_10(coupling):
+    system = _system([("A", 1), ("B", 2), ("C", 3), ("D", 10)],
+                     [("A", "y", "B", "u"), ("B", "y", "C", "u"), ("C", "y", "D", "u"), ("D", "y", "A", "u")])
+    slaves = {n: Clock(n) for n in "ABCD"}
+    stats = Master(system, slaves, coupling).run(12 * H)
+    # steps at every multiple of the factor below tick 12
+    assert _ticks(slaves["A"].steps) == list(range(12))
+    assert _ticks(slaves["B"].steps) == [0, 2, 4, 6, 8, 10]
+    assert _ticks(slaves["C"].steps) == [0, 3, 6, 9]
+    assert _ticks(slaves["D"].steps) == [0, 10]
+    assert stats.steps == {"A": 12, "B": 6, "C": 4, "D": 2}
+    # what each input holds at each of its communication points (init first, then ticks 0..12)
+    # B <- A (common points: every even tick): A's time at that tick
+    assert [(round(t / H), round(u / H)) for t, u in slaves["B"].seen[1:]] == [(k, k) for k in range(0, 13, 2)]
+    # C <- B (common points 0, 6, 12): held in between
+    assert [(round(t / H), round(u / H)) for t, u in slaves["C"].seen[1:]] == [(0, 0), (3, 0), (6, 6), (9, 6), (12, 12)]
+    # D <- C (common points 0 and 30): at tick 10 D still holds C's value of tick 0
+    assert [(round(t / H), round(u / H)) for t, u in slaves["D"].seen[1:]] == [(0, 0), (10, 0)]
+    # A <- D (common points 0 and 10)
+    assert [round(u / H) for _, u in slaves["A"].seen[1:]] == [0] * 10 + [10] * 3
+
+
+def test_sampled_has_no_delay_through_a_feedthrough_slave_jacobi_has_one_step():
+    # Src (every 10 ticks) -> F (feedthrough, every 10 ticks) -> Sink (every tick)
+    conns = [("Src", "y", "F", "u"), ("F", "y", "Sink", "u")]
+    seen = {}
+    for coupling in ("sampled", "jacobi"):
+        system = _system([("Src", 10), ("F", 10), ("Sink", 1)], conns)
+        slaves = {"Src": Clock("Src"), "F": Clock("F", feedthrough=True), "Sink": Clock("Sink")}
+        Master(system, slaves, coupling).run(25 * H)
+        seen[coupling] = [round(u / H) for _, u in slaves["Sink"].seen[1:]]
+    # sampled: at tick 10 F passes Src's value of tick 10 on at once
+    assert seen["sampled"] == [0] * 10 + [10] * 10 + [20] * 6
+    # jacobi: the sink gets what F published at the end of its previous step (its input of 10 ticks before)
+    assert seen["jacobi"] == [0] * 10 + [0] * 10 + [10] * 6
+
+
+def test_sampled_order_is_the_system_order():
+    # the same loop with the sink listed first: it reads F's end-of-step value, like jacobi
+    system = _system([("Sink", 1), ("Src", 10), ("F", 10)], [("Src", "y", "F", "u"), ("F", "y", "Sink", "u")])
+    slaves = {"Src": Clock("Src"), "F": Clock("F", feedthrough=True), "Sink": Clock("Sink")}
+    Master(system, slaves, "sampled").run(25 * H)
+    assert [round(u / H) for _, u in slaves["Sink"].seen[1:]][10:21] == [0] * 10 + [10]
+
+
+def test_step_size_not_a_multiple_of_the_base_step_names_both():
+    system = System("mock", (Component("A", "A.fmu", "A", 0.75),), (), 0.5)
+    with pytest.raises(BadSystemError, match=r"component A: step size 0.75 s is not a positive integer multiple "
+                                             r"of the base step 0.5 s"):
+        Master(system, {"A": Clock("A")})
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0])
+def test_non_positive_step_size(bad):
+    system = System("mock", (Component("A", "A.fmu", "A", bad),), (), 0.5)
+    with pytest.raises(BadSystemError, match=f"component A: step size {bad!r} s must be > 0"):
+        Master(system, {"A": Clock("A")})
+
+
+def test_input_fed_twice_is_rejected():
+    system = _system([("A", 1), ("B", 1)], [("A", "y", "B", "u"), ("B", "y", "B", "u")])
+    with pytest.raises(BadSystemError, match=r"input B.u is fed twice"):
+        Master(system, {"A": Clock("A"), "B": Clock("B")})
+
+
+def test_failing_slave_is_named_with_call_and_time():
+    system = _system([("A", 1), ("B", 2)], [("A", "y", "B", "u")])
+    master = Master(system, {"A": Clock("A"), "B": Clock("B", fail_at=3.0)})
+    with pytest.raises(SimulationError, match=r"B: doStep failed at t = 3 s: injected fault"):
+        master.run(10 * H)
+    assert master.stats.ticks == 6                     # stopped at the tick of the fault
+
+
+@pytest.mark.parametrize("coupling", ["sampled", "jacobi"])
+def test_time_is_integer_ticks(coupling):
+    system = System("mock", (Component("A", "A.fmu", "A", 0.1),), (), 0.1)
+    slave = Clock("A")
+    Master(system, {"A": slave}, coupling).run(1000 * 0.1)
+    assert slave.steps == [k * 0.1 for k in range(1000)]    # k * h exactly, never 0.1 added up
