@@ -58,7 +58,27 @@ def _build_parser():
     val.add_argument("--fmu-dir", type=Path, default=DEFAULT_FMU_DIR, help="where to look for FMUs")
     build = sub.add_parser("build", help="build the FMUs")
     build.add_argument("--out", type=Path, default=DEFAULT_FMU_DIR, help=f"output directory (default {DEFAULT_FMU_DIR})")
+    for name, module in PLUGINS.items():
+        plugin = _plugin(module)
+        if plugin is not None:
+            plugin.add_arguments(sub.add_parser(name, help=plugin.HELP))
     return parser
+
+
+#: Subcommands defined in their own modules: each has HELP, add_arguments(parser) and run(args) -> exit code.
+PLUGINS = {"export": "export", "host-env": "hostenv", "sweep": "sweep", "bench": "bench"}
+
+
+def _plugin(module):
+    """The plugin module, or None while it does not exist (import errors inside it propagate)."""
+    import importlib
+    name = f"{__package__}.{module}"
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as exc:
+        if exc.name == name:
+            return None
+        raise
 
 
 def _overrides(args, system, types):
@@ -185,8 +205,10 @@ def main(argv=None) -> int:
     parser = _build_parser()
     try:
         args = parser.parse_args(argv)
-        return {"run": _cmd_run, "build": _cmd_build, "info": _cmd_info,
-                "validate": _cmd_validate}[args.command](args)
+        builtin = {"run": _cmd_run, "build": _cmd_build, "info": _cmd_info, "validate": _cmd_validate}
+        if args.command in builtin:
+            return builtin[args.command](args)
+        return _plugin(PLUGINS[args.command]).run(args)
     except BrokenPipeError:     # output piped into e.g. head
         return EXIT_OK
     except KeyboardInterrupt:

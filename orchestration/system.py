@@ -67,6 +67,15 @@ class System:
             factors[c.name] = n
         return factors
 
+    def with_step_sizes(self, steps: dict) -> "System":
+        """Copy with ``{component: step size}`` replacing those components' step sizes."""
+        unknown = sorted(set(steps) - {c.name for c in self.components})
+        if unknown:
+            raise BadSystemError(f"{self.origin}: no component named {unknown[0]!r}")
+        comps = tuple(Component(c.name, c.source, c.kind, float(steps.get(c.name, c.step_size)), dict(c.parameters))
+                      for c in self.components)
+        return System(self.name, comps, self.connections, self.base_step, self.start_time, self.stop_time, self.origin)
+
     def with_parameters(self, overrides: dict) -> "System":
         """Copy with ``{component: {parameter: value}}`` merged into the components' parameters."""
         unknown = sorted(set(overrides) - {c.name for c in self.components})
