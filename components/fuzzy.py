@@ -32,6 +32,16 @@ class Trapezoid:
     def __init__(self, a, b, c, d):
         self.a, self.b, self.c, self.d = a, b, c, d
 
+    def scalar(self, x: float) -> float:
+        """Membership of one number (plain floats: this runs for every label at every sample)."""
+        if x < self.a or x > self.d:
+            return 0.0
+        if x < self.b:
+            return (x - self.a) / (self.b - self.a)
+        if x > self.c:
+            return (self.d - x) / (self.d - self.c)
+        return 1.0
+
     def __call__(self, x):
         a, b, c, d = self.a, self.b, self.c, self.d
         x = np.asarray(x, dtype=float)
@@ -46,6 +56,9 @@ class PiecewiseLinear:
 
     def __init__(self, xs, mus):
         self.xs, self.mus = np.asarray(xs, float), np.asarray(mus, float)
+
+    def scalar(self, x: float) -> float:
+        return float(np.interp(x, self.xs, self.mus))
 
     def __call__(self, x):
         return np.interp(x, self.xs, self.mus)
@@ -64,7 +77,7 @@ class Variable:
     def memberships(self, x: float) -> np.ndarray:
         """Degree of membership of x (clipped to the range) in every label."""
         x = min(max(x, self.lo), self.hi)
-        return np.array([float(f(x)) for f in self.functions])
+        return np.array([f.scalar(x) for f in self.functions])
 
     def curves(self, grid) -> np.ndarray:
         """Membership of every grid point in every label, shape (n_labels, n_points)."""

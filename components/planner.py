@@ -16,6 +16,7 @@ condition. Outside [0, t_f] the reference continues along the end tangent at
 constant speed (omega_d = 0), so a run longer than t_f stays defined.
 """
 
+from bisect import bisect_right
 from dataclasses import dataclass
 from math import atan, atan2, cos, hypot, isfinite, radians, sin, sqrt
 
@@ -106,23 +107,32 @@ class Planner:
             psi = radians(params.start_heading_deg)
             start = (1, np.array([speed * cos(psi), speed * sin(psi)]))
         self.spline = CubicSpline(knots, pts, bc_type=(start, "natural"))
-        self._derivatives = [self.spline.derivative(k) for k in (1, 2, 3)]
         self.path_length = float(chords.sum())
+        # The piecewise-cubic coefficients as plain floats: reference() runs at every
+        # compensator sample, and evaluating a cubic by hand costs a few microseconds
+        # where four CubicSpline calls cost about sixty (scipy builds the spline).
+        self._knots = [float(k) for k in knots]
+        self._coef = [[tuple(float(v) for v in self.spline.c[:, i, d]) for d in range(2)]
+                      for i in range(len(knots) - 1)]
 
     def flat_outputs(self, t: float):
-        """((x, y), (x', y'), (x'', y''), (x''', y''')) at t, linearly extended outside [0, t_f]."""
+        """Position and its first three derivatives at t (each an (x, y) pair), linear outside [0, t_f]."""
         t_f = self.params.duration
         tc = min(max(t, 0.0), t_f)
-        p = self.spline(tc)
-        d1, d2, d3 = (d(tc) for d in self._derivatives)
+        i = min(max(bisect_right(self._knots, tc) - 1, 0), len(self._coef) - 1)
+        s = tc - self._knots[i]
+        out = []
+        for c3, c2, c1, c0 in self._coef[i]:              # x, then y: c3 s^3 + c2 s^2 + c1 s + c0
+            out.append((((c3 * s + c2) * s + c1) * s + c0, (3.0 * c3 * s + 2.0 * c2) * s + c1,
+                        6.0 * c3 * s + 2.0 * c2, 6.0 * c3))
+        (x, x1, x2, x3), (y, y1, y2, y3) = out
         if tc != t:
-            p = p + (t - tc) * d1
-            d2 = d3 = np.zeros(2)
-        return p, d1, d2, d3
+            return (x + (t - tc) * x1, y + (t - tc) * y1), (x1, y1), (0.0, 0.0), (0.0, 0.0)
+        return (x, y), (x1, y1), (x2, y2), (x3, y3)
 
     def reference(self, t: float) -> Reference:
         """The desired posture and velocities of Sec. IV-A at time t, with derivatives."""
-        (x, y), (x1, y1), (x2, y2), (x3, y3) = (tuple(float(c) for c in a) for a in self.flat_outputs(t))
+        (x, y), (x1, y1), (x2, y2), (x3, y3) = self.flat_outputs(t)
         D = x1 * x1 + y1 * y1                      # v_d^2
         if not D > 0.0:
             raise ParameterError(f"Planner: the reference speed is zero at t = {t!r} s; waypoints/timing give no heading")

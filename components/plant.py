@@ -82,38 +82,55 @@ class Plant:
         """Integrate from t to t + h with (tau1, tau2) held, in whole internal steps."""
         check_finite("Plant", INPUT_NAMES, (self.tau1, self.tau2))
         k = self.clock.ticks_in(t, h)
-        x, dt = self._x, self.clock.period
-        for _ in range(k):
-            x = self._rk4(x, dt)
+        x = self._integrate(self._x, k, self.clock.period)
         if not isfinite(sum(x)):
             raise InputError(f"Plant: the state diverged (not finite) at t = {t + h!r} s "
                              f"with tau1 = {self.tau1!r}, tau2 = {self.tau2!r}: {dict(zip(STATE_NAMES, x))}")
         self.clock.n += k
         self._publish(x)
 
-    def _rhs(self, x):
-        """Right-hand side of (32) and (36); inlined from dynamics.acceleration for speed."""
-        _, _, theta, phi, _, u1, u2 = x
-        t1, t2, t3, t4 = self._Theta
-        eta_a, tau1, tau2 = self._eta_a, self.tau1, self.tau2
-        s, c = sin(phi), cos(phi)
-        m11 = t1 * s * s + t2 * c * c + t3
-        m12 = eta_a * t4 * s
-        r1 = tau1 + eta_a * s * tau2 - (t1 - t2) * u2 * s * c * u1   # eq. (36): B tau - C u
-        r2 = tau2 - eta_a * t4 * u2 * c * u1
-        det = m11 * t4 - m12 * m12
-        v = self._a * u1 * c                                          # eq. (32)
-        return (v * cos(theta), v * sin(theta), eta_a * u1 * s, u2, u1,
-                (t4 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det)
+    def _integrate(self, x, steps, h):
+        """``steps`` classical RK4 steps of (32) and (36) with the torques held.
 
-    def _rk4(self, x, h):
-        f = self._rhs
-        k1 = f(x)
-        k2 = f(tuple(xi + 0.5 * h * ki for xi, ki in zip(x, k1)))
-        k3 = f(tuple(xi + 0.5 * h * ki for xi, ki in zip(x, k2)))
-        k4 = f(tuple(xi + h * ki for xi, ki in zip(x, k3)))
-        return tuple(xi + h / 6.0 * (a + 2.0 * b + 2.0 * c + d)
-                     for xi, a, b, c, d in zip(x, k1, k2, k3, k4))
+        Written out on Python floats: this runs 1000 times per simulated second, and
+        tuples, loops or small numpy arrays cost several times the arithmetic.
+        """
+        t1, t2, t3, t4 = self._Theta
+        eta, a = self._eta_a, self._a
+        tau1, tau2 = self.tau1, self.tau2
+        d12 = t1 - t2
+        et4 = eta * t4
+
+        def f(th, ph, u1, u2):
+            # eq. (36): M(y) u_dot = B(y) tau - C(y, u) u, solved in closed form; eq. (32) for the posture
+            s, c = sin(ph), cos(ph)
+            m11 = t1 * s * s + t2 * c * c + t3
+            m12 = et4 * s
+            r1 = tau1 + eta * s * tau2 - d12 * u2 * s * c * u1
+            r2 = tau2 - et4 * u2 * c * u1
+            inv = 1.0 / (m11 * t4 - m12 * m12)
+            v = a * u1 * c
+            return (v * cos(th), v * sin(th), eta * u1 * s,
+                    (t4 * r1 - m12 * r2) * inv, (m11 * r2 - m12 * r1) * inv)
+
+        X, Y, th, ph, p3, u1, u2 = x
+        hh, h6 = 0.5 * h, h / 6.0
+        for _ in range(steps):
+            ax, ay, at, a1, a2 = f(th, ph, u1, u2)
+            bx, by, bt, b1, b2 = f(th + hh * at, ph + hh * u2, u1 + hh * a1, u2 + hh * a2)
+            u1b, u2b = u1 + hh * a1, u2 + hh * a2
+            u1c, u2c = u1 + hh * b1, u2 + hh * b2
+            cx, cy, ct, c1, c2 = f(th + hh * bt, ph + hh * u2b, u1c, u2c)
+            u1d, u2d = u1 + h * c1, u2 + h * c2
+            dx, dy, dt, d1, d2 = f(th + h * ct, ph + h * u2c, u1d, u2d)
+            X += h6 * (ax + 2.0 * bx + 2.0 * cx + dx)
+            Y += h6 * (ay + 2.0 * by + 2.0 * cy + dy)
+            th += h6 * (at + 2.0 * bt + 2.0 * ct + dt)
+            ph += h6 * (u2 + 2.0 * u2b + 2.0 * u2c + u2d)
+            p3 += h6 * (u1 + 2.0 * u1b + 2.0 * u1c + u1d)
+            u1 += h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+            u2 += h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+        return (X, Y, th, ph, p3, u1, u2)
 
     # -- state ----------------------------------------------------------------
     def get_state(self):

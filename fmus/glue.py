@@ -65,6 +65,9 @@ class ComponentSlave(Fmi2Slave):
             self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
                                         initial=Fmi2Initial.calculated, description=f"{text} [{unit}]",
                                         getter=lambda n=name: self._output(n)))
+        by_name = {v.name: vr for vr, v in self.vars.items()}
+        self._output_vr = {by_name[n]: n for n in cls.outputs}
+        self._input_vr = {by_name[n]: n for n in cls.inputs}
 
     # -- values ----------------------------------------------------------------
     def _set_parameter(self, name, value):
@@ -76,8 +79,8 @@ class ComponentSlave(Fmi2Slave):
 
     def _retune(self):
         state = self._component.get_state()
-        self._component = BUILDERS[self.kind](dict(self._params), **self._builder_kwargs())
-        self._component.set_state(state)
+        self._component = None
+        self._ensure_component().set_state(state)
         self._fresh = False
 
     def _builder_kwargs(self):
@@ -91,23 +94,48 @@ class ComponentSlave(Fmi2Slave):
 
     def _set_input(self, name, value):
         self._inputs[name] = value
+        if self._component is not None:
+            setattr(self._component, name, value)
         self._fresh = False
 
     def _ensure_component(self):
         if self._component is None:
-            self._component = BUILDERS[self.kind](dict(self._params), **self._builder_kwargs())
-            self._component.clock.t0 = self._start_time
+            comp = self._component = BUILDERS[self.kind](dict(self._params), **self._builder_kwargs())
+            comp.clock.t0 = self._start_time
+            for key, value in self._inputs.items():
+                setattr(comp, key, value)
             self._fresh = False
         return self._component
 
     def _output(self, name):
         comp = self._ensure_component()
         if not self._fresh:
-            for key, value in self._inputs.items():
-                setattr(comp, key, value)
             comp.evaluate()
             self._fresh = True
         return getattr(comp, name)
+
+    # -- fast paths for the calls a master makes at every step (same results as the generic ones) --
+    def get_real(self, vrs):
+        names = self._output_vr
+        if all(vr in names for vr in vrs):
+            comp = self._ensure_component()
+            if not self._fresh:
+                comp.evaluate()
+                self._fresh = True
+            return [getattr(comp, names[vr]) for vr in vrs]
+        return super().get_real(vrs)
+
+    def set_real(self, vrs, values):
+        names = self._input_vr
+        if all(vr in names for vr in vrs):
+            comp, inputs = self._component, self._inputs
+            for vr, value in zip(vrs, values):
+                inputs[names[vr]] = value
+                if comp is not None:
+                    setattr(comp, names[vr], value)
+            self._fresh = False
+            return
+        super().set_real(vrs, values)
 
     # -- FMI calls ---------------------------------------------------------------
     _start_time = 0.0
@@ -123,10 +151,7 @@ class ComponentSlave(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         try:
-            comp = self._ensure_component()
-            for key, value in self._inputs.items():
-                setattr(comp, key, value)
-            comp.do_step(current_time, step_size)
+            self._ensure_component().do_step(current_time, step_size)
         except TriwheelError as exc:
             # fmi2Discard with the reason in the log: the instance stays valid (a raise would be
             # fmi2Fatal, after which pythonfmu's instance must not even be freed)

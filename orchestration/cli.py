@@ -49,6 +49,8 @@ def _build_parser():
     run.add_argument("--record-interval", type=float, default=DEFAULT_RECORD_INTERVAL,
                      help=f"seconds between recorded rows (default {DEFAULT_RECORD_INTERVAL})")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.add_argument("--no-coalesce", action="store_true",
+                     help="step every component at its own step size (default: merge steps nobody observes)")
     run.add_argument("--fmu-dir", type=Path, default=DEFAULT_FMU_DIR,
                      help=f"where the FMUs are (built there if missing or out of date; default {DEFAULT_FMU_DIR})")
     info = sub.add_parser("info", help="variables of an FMU, or components and connections of a system")
@@ -123,7 +125,8 @@ def _cmd_run(args):
     system = system.with_parameters(_overrides(args, system, _parameter_types(system, args.in_process, fmu_dir)))
     out = args.out or Path("results") / f"{system.name}-{datetime.now():%Y%m%d-%H%M%S}"
     result = run_system(system, out, t_end=args.t_end, coupling=args.coupling, in_process=args.in_process,
-                        fmu_dir=fmu_dir, record_interval=args.record_interval, progress=not args.no_progress)
+                        fmu_dir=fmu_dir, record_interval=args.record_interval, progress=not args.no_progress,
+                        coalesce=not args.no_coalesce)
     _print_summary(result)
     return EXIT_OK if result.exit_code == 0 else EXIT_FAILED
 

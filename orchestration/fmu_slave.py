@@ -171,6 +171,9 @@ class FmuSlave:
                     raise BadSystemError(f"component {self.name}: {self.path.name} has no {what} {n!r}")
                 if v.type != "Real":
                     raise BadSystemError(f"component {self.name}: {what} {n!r} is {v.type}; only Real connects")
+        deps = {u.variable.name: u.dependencies for u in self.md.outputs}
+        # no dependencies attribute means "may depend on every input"
+        self.feedthrough = any(deps.get(o) is None or len(deps[o]) > 0 for o in outputs)
         vr_t = ctypes.c_uint * max(1, len(inputs))
         self._in_vr = vr_t(*[self.variables[n].valueReference for n in inputs])
         self._in_n = len(inputs)

@@ -27,6 +27,8 @@ class InProcessSlave:
                 if n not in known:
                     raise BadSystemError(f"component {self.name}: {self.kind} has no {what} {n!r}")
         self._in, self._out = tuple(inputs), tuple(outputs)
+        deps = self.component.dependencies
+        self.feedthrough = any(deps[o] for o in outputs)
 
     def initialize(self, start_time: float) -> None:
         self.component.clock.t0 = start_time

@@ -8,8 +8,10 @@ communication point.
 (the hierarchy: compensator, controller, plant); each gets its inputs from the
 latest published values (those of components visited before it at this same
 instant, the end-of-step values of the others) and publishes its outputs again;
-then all due components step and publish their end-of-step outputs. A
-direct-feedthrough sampled controller thus acts with no added delay.
+then all due components step. A direct-feedthrough sampled controller thus acts
+with no added delay, and between its communication points its published (and
+recorded) outputs are those it computed at the last one, the values its
+consumers hold.
 
 ``jacobi``: each due component gets the values published at the end of the
 other components' previous steps, then all step and publish (libcosim's
@@ -19,6 +21,7 @@ The master knows only names and numbers: any slave with the interface of
 :class:`~triwheel.orchestration.inprocess.InProcessSlave` runs.
 """
 
+import math
 from dataclasses import dataclass
 from time import perf_counter
 
@@ -32,18 +35,26 @@ class RunStats:
     """What a run did: ticks reached, steps and seconds inside each component, wall time."""
 
     ticks: int
-    steps: dict
-    component_time_s: dict
+    steps: dict              # own steps of each component (of its declared step size)
+    component_time_s: dict   # seconds spent inside each component's calls
     wall_time_s: float
+    do_step_calls: dict      # doStep calls (fewer than steps where steps were coalesced)
 
 
 class Master:
-    """Couples the slaves of a :class:`~triwheel.orchestration.system.System`."""
+    """Couples the slaves of a :class:`~triwheel.orchestration.system.System`.
 
-    def __init__(self, system, slaves: dict, coupling: str = "sampled"):
+    ``coalesce`` (default on) lets a component whose inputs are held and whose outputs
+    nobody reads for several of its steps take them as one longer FMI step (the plant
+    integrates at its own internal step, so results are bit-identical): its step is
+    the greatest common divisor of lcm(own step, other's step) over every component it
+    exchanges values with, and of lcm(own step, recording interval) when recorded.
+    """
+
+    def __init__(self, system, slaves: dict, coupling: str = "sampled", coalesce: bool = True):
         if coupling not in COUPLINGS:
             raise BadSystemError(f"coupling {coupling!r} is not one of {', '.join(COUPLINGS)}")
-        self.system, self.coupling = system, coupling
+        self.system, self.coupling, self.coalesce = system, coupling, coalesce
         self.names = [c.name for c in system.components]
         self.slaves = [slaves[n] for n in self.names]
         factors = system.step_factors()
@@ -70,10 +81,30 @@ class Master:
             self.transfers[e].append((s, self.outputs[s].index(conn.start_variable)))
         for slave, ins, outs in zip(self.slaves, inputs, self.outputs):
             slave.bind(ins, outs)
+        self.neighbours = [set() for _ in self.slaves]
+        for e, tr in enumerate(self.transfers):
+            for s, _ in tr:
+                self.neighbours[e].add(s)
+                self.neighbours[s].add(e)
         self.values = [None] * len(self.slaves)
+        self._stale = [True] * len(self.slaves)
         self._held = [[None] * len(tr) for tr in self.transfers]
         self.steps = [0] * len(self.slaves)
+        self.calls = [0] * len(self.slaves)
         self.busy = [0.0] * len(self.slaves)
+
+    def communication_factors(self, record_every=None, total=None) -> list:
+        """Each slave's step in base ticks: its own factor, or the coalesced one (see the class docstring)."""
+        if not self.coalesce:
+            return list(self.factors)
+        out = []
+        for i, n in enumerate(self.factors):
+            periods = [math.lcm(n, self.factors[j]) for j in self.neighbours[i] if j != i]
+            if record_every is not None:
+                periods.append(math.lcm(n, record_every))
+            g = math.gcd(*periods) if periods else max(n, total or n)
+            out.append(max(n, g))
+        return out
 
     # -- one slave call, timed and with errors named ---------------------------
     def _call(self, i, what, t, fn, *args):
@@ -87,65 +118,89 @@ class Master:
         finally:
             self.busy[i] += perf_counter() - t0
 
-    def _feed(self, i, k, t):
+    def _value(self, i, t):
+        """Slave i's published outputs, fetched now if they changed since they were last read."""
+        if self._stale[i]:
+            self.values[i] = self._call(i, "get outputs", t, self.slaves[i].get_outputs)
+            self._stale[i] = False
+        return self.values[i]
+
+    def _feed(self, i, k, t, comm):
         """Set slave i's inputs: values of start slaves at a communication point move, the others hold."""
         if self.transfers[i]:
-            held, vals, fac = self._held[i], self.values, self.factors
+            held = self._held[i]
             for j, (s, p) in enumerate(self.transfers[i]):
-                if k % fac[s] == 0:
-                    held[j] = vals[s][p]
+                if k % comm[s] == 0:
+                    held[j] = self._value(s, t)[p]
             self._call(i, "set inputs", t, self.slaves[i].set_inputs, list(held))
 
-    def _publish(self, i, t):
-        self.values[i] = self._call(i, "get outputs", t, self.slaves[i].get_outputs)
-
-    def _time(self, k):
-        return self.system.start_time + k * self.system.base_step
-
     def run(self, t_end: float, observers=(), progress=None) -> RunStats:
-        """Initialise, then step until t_end (a whole number of base steps); observers see every tick."""
+        """Initialise, then step until t_end (a whole number of base steps).
+
+        Each observer has ``every`` (ticks) and ``observe(k, t, values)``; it sees the
+        published outputs of every slave at the ticks that are multiples of ``every``.
+        """
         h = self.system.base_step
         t0 = self.system.start_time
         K = round((t_end - t0) / h)
         if K < 1 or abs(K * h - (t_end - t0)) > 1e-9 * max(1.0, abs(t_end)):
             raise BadSystemError(f"stop time {t_end!r} s is not a positive whole number of base steps "
                                  f"{h!r} s after the start time {t0!r} s")
+        record = math.gcd(*[o.every for o in observers]) if observers else None
+        comm = self.communication_factors(record, K)
+        self.comm = comm
         wall0 = perf_counter()
         n = len(self.slaves)
         sampled = self.coupling == "sampled"
+        # in sampled mode new inputs change a direct-feedthrough slave's outputs at once ...
+        feedthrough = [bool(self.transfers[i]) and getattr(self.slaves[i], "feedthrough", True) for i in range(n)]
+        restale = [sampled and feedthrough[i] for i in range(n)]
+        # ... and its end-of-step outputs matter only to consumers visited before it; otherwise
+        # the values published at its communication point stay (and are what observers see)
+        consumers = [{e for e in range(n) for s, _ in self.transfers[e] if s == i} for i in range(n)]
+        end_of_step = [not sampled or not feedthrough[i] or any(e < i for e in consumers[i]) for i in range(n)]
         every = max(1, K // 200)
         k = 0
         try:
             for i in range(n):                               # initialisation in dependency (hierarchy) order
                 self._call(i, "initialize", t0, self.slaves[i].initialize, t0)
             for i in range(n):
-                self._publish(i, t0)
-            self._held = [[None] * len(tr) for tr in self.transfers]
-            for i in range(n):
-                self._feed(i, 0, t0)
-                self._publish(i, t0)
-            for k in range(K + 1):
+                self._feed(i, 0, t0, comm)
+                self._stale[i] = True
+            stride = math.gcd(*comm, *([record] if record else []))    # no tick in between has work
+            ticks = list(range(0, K, stride)) + [K]
+            for k in ticks:
                 t = t0 + k * h
-                due = [i for i in range(n) if k % self.factors[i] == 0]
+                due = [i for i in range(n) if k % comm[i] == 0]
+                if not sampled:                              # jacobi: everyone reads end-of-step values
+                    for i in due:
+                        for s, _ in self.transfers[i]:
+                            if k % comm[s] == 0:
+                                self._value(s, t)
                 for i in due:
-                    self._feed(i, k, t)
-                    if sampled:
-                        self._publish(i, t)
-                for obs in observers:
-                    obs.observe(k, t, self.values)
+                    self._feed(i, k, t, comm)
+                    if restale[i]:
+                        self._stale[i] = True
+                if record is not None and k % record == 0:
+                    vals = [self._value(i, t) for i in range(n)]
+                    for obs in observers:
+                        if k % obs.every == 0:
+                            obs.observe(k, t, vals)
                 if k == K:
                     break
                 for i in due:
-                    self._call(i, "doStep", t, self.slaves[i].do_step, t, self.factors[i] * h)
-                    self.steps[i] += 1
-                    self._publish(i, t + self.factors[i] * h)
-                if progress is not None and (k + 1) % every == 0:
-                    progress(k + 1, K)
+                    self._call(i, "doStep", t, self.slaves[i].do_step, t, comm[i] * h)
+                    self.steps[i] += comm[i] // self.factors[i]
+                    self.calls[i] += 1
+                    if end_of_step[i]:
+                        self._stale[i] = True
+                if progress is not None and k % every < stride:
+                    progress(k + stride, K)
         finally:
             self.stats = RunStats(k, dict(zip(self.names, self.steps)), dict(zip(self.names, self.busy)),
-                                  perf_counter() - wall0)
+                                  perf_counter() - wall0, dict(zip(self.names, self.calls)))
         return self.stats
 
     def terminate(self) -> None:
         for i, slave in enumerate(self.slaves):
-            self._call(i, "terminate", self._time(0), slave.terminate)
+            self._call(i, "terminate", self.system.start_time, slave.terminate)

@@ -17,16 +17,20 @@ class CsvRecorder:
         self._file = self.path.open("w", newline="\n")
         self._file.write(",".join(self.columns) + "\n")
         self._flush_every = max(1, round(FLUSH_INTERVAL_S / base_step))
+        self._flushed = 0
 
     def observe(self, k: int, t: float, values) -> None:
-        if k % self.every == 0:
-            row = [t]
-            for vals in values:
-                row.extend(vals)
-            self.rows.append(row)
-            self._file.write(",".join([repr(float(v)) for v in row]) + "\n")
-        if k % self._flush_every == 0:
+        row = [t]
+        for vals in values:
+            row.extend(vals)
+        if any(type(v) is not float for v in row):   # e.g. numpy scalars would print as np.float64(...)
+            row = [float(v) for v in row]
+        self.rows.append(row)
+        # str() of a list of floats is their shortest round-trip repr, in one C call
+        self._file.write(str(row)[1:-1].replace(", ", ",") + "\n")
+        if k - self._flushed >= self._flush_every:
             self._file.flush()
+            self._flushed = k
 
     def close(self) -> None:
         if not self._file.closed:

@@ -76,7 +76,7 @@ def _progress_bar(total_ticks):
 
 
 def run_system(system, out_dir, *, t_end=None, coupling="sampled", in_process=False, fmu_dir=None,
-               record_interval=DEFAULT_RECORD_INTERVAL, progress=True) -> RunResult:
+               record_interval=DEFAULT_RECORD_INTERVAL, progress=True, coalesce=True) -> RunResult:
     """Run ``system`` and write results.csv, summary.json, the figures, parameters.json and the
     system that ran (SystemStructure.ssd, with every override as a parameter binding) to ``out_dir``."""
     t_end = system.stop_time if t_end is None else t_end
@@ -92,7 +92,7 @@ def run_system(system, out_dir, *, t_end=None, coupling="sampled", in_process=Fa
     except OSError as exc:
         raise BadUsageError(f"output directory {str(out_dir)!r} cannot be written: {exc.strerror}") from None
     slaves = make_slaves(system, in_process, fmu_dir)
-    master = Master(system, slaves, coupling)
+    master = Master(system, slaves, coupling, coalesce)
     params = parameter_values(system, slaves)
     (out_dir / "parameters.json").write_text(json.dumps(params, indent=2, sort_keys=True) + "\n")
     write_ssd(system, out_dir / SSD_NAME)
@@ -117,7 +117,8 @@ def run_system(system, out_dir, *, t_end=None, coupling="sampled", in_process=Fa
         "t_end_s": t_end, "t_reached_s": system.start_time + simulated, "coupling": coupling,
         "in_process": in_process, "wall_time_s": stats.wall_time_s,
         "realtime_factor": simulated / stats.wall_time_s if stats.wall_time_s > 0 else None,
-        "steps": stats.steps, "fmu_time_s": stats.component_time_s, "status": status, "error": error,
+        "steps": stats.steps, "do_step_calls": stats.do_step_calls, "fmu_time_s": stats.component_time_s,
+        "status": status, "error": error,
     })
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if recorder.rows and all(col in recorder.columns for col in (ROLES["x"], ROLES["x_d"], ROLES["t_sample"])):

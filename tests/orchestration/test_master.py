@@ -58,7 +58,7 @@ def test_step_and_transfer_ticks_at_factors_1_2_3_10(coupling):
     system = _system([("A", 1), ("B", 2), ("C", 3), ("D", 10)],
                      [("A", "y", "B", "u"), ("B", "y", "C", "u"), ("C", "y", "D", "u"), ("D", "y", "A", "u")])
     slaves = {n: Clock(n) for n in "ABCD"}
-    stats = Master(system, slaves, coupling).run(12 * H)
+    stats = Master(system, slaves, coupling, coalesce=False).run(12 * H)
     # steps at every multiple of the factor below tick 12
     assert _ticks(slaves["A"].steps) == list(range(12))
     assert _ticks(slaves["B"].steps) == [0, 2, 4, 6, 8, 10]
@@ -83,7 +83,7 @@ def test_sampled_has_no_delay_through_a_feedthrough_slave_jacobi_has_one_step():
     for coupling in ("sampled", "jacobi"):
         system = _system([("Src", 10), ("F", 10), ("Sink", 1)], conns)
         slaves = {"Src": Clock("Src"), "F": Clock("F", feedthrough=True), "Sink": Clock("Sink")}
-        Master(system, slaves, coupling).run(25 * H)
+        Master(system, slaves, coupling, coalesce=False).run(25 * H)
         seen[coupling] = [round(u / H) for _, u in slaves["Sink"].seen[1:]]
     # sampled: at tick 10 F passes Src's value of tick 10 on at once
     assert seen["sampled"] == [0] * 10 + [10] * 10 + [20] * 6
@@ -95,7 +95,7 @@ def test_sampled_order_is_the_system_order():
     # the same loop with the sink listed first: it reads F's end-of-step value, like jacobi
     system = _system([("Sink", 1), ("Src", 10), ("F", 10)], [("Src", "y", "F", "u"), ("F", "y", "Sink", "u")])
     slaves = {"Src": Clock("Src"), "F": Clock("F", feedthrough=True), "Sink": Clock("Sink")}
-    Master(system, slaves, "sampled").run(25 * H)
+    Master(system, slaves, "sampled", coalesce=False).run(25 * H)
     assert [round(u / H) for _, u in slaves["Sink"].seen[1:]][10:21] == [0] * 10 + [10]
 
 
@@ -131,5 +131,24 @@ def test_failing_slave_is_named_with_call_and_time():
 def test_time_is_integer_ticks(coupling):
     system = System("mock", (Component("A", "A.fmu", "A", 0.1),), (), 0.1)
     slave = Clock("A")
-    Master(system, {"A": slave}, coupling).run(1000 * 0.1)
+    Master(system, {"A": slave}, coupling, coalesce=False).run(1000 * 0.1)
     assert slave.steps == [k * 0.1 for k in range(1000)]    # k * h exactly, never 0.1 added up
+
+
+@pytest.mark.parametrize("coupling", ["sampled", "jacobi"])
+def test_coalesced_steps_change_nothing_observable(coupling):
+    # A (factor 1) exchanges with B (2) and D (10): its inputs change and its outputs are read only at
+    # even ticks, so it may step 2 ticks at a time; C (3) talks to B (2) and D (10): gcd(6, 30) = 6.
+    conns = [("A", "y", "B", "u"), ("B", "y", "C", "u"), ("C", "y", "D", "u"), ("D", "y", "A", "u")]
+    seen = {}
+    for coalesce in (False, True):
+        system = _system([("A", 1), ("B", 2), ("C", 3), ("D", 10)], conns)
+        slaves = {n: Clock(n) for n in "ABCD"}
+        master = Master(system, slaves, coupling, coalesce=coalesce)
+        stats = master.run(60 * H)
+        seen[coalesce] = {n: [u for _, u in s.seen[1:] if round(_ / H) % 30 == 0] for n, s in slaves.items()}
+        if coalesce:
+            assert master.comm == [2, 2, 6, 10]
+            assert stats.do_step_calls == {"A": 30, "B": 30, "C": 10, "D": 6}
+        assert stats.steps == {"A": 60, "B": 30, "C": 20, "D": 6}     # own steps either way
+    assert seen[True] == seen[False]
