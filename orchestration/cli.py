@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ..components.configure import PARAMETERS
 from ..components.errors import TriwheelError
-from ..fmus.build import DEFAULT_FMU_DIR, build_all, ensure_built
+from ..fmus.build import DEFAULT_FMU_DIR, FMUS, build_all, ensure_built
 from .errors import BadUsageError
 from .run import DEFAULT_RECORD_INTERVAL, run_system
 from .errors import BadSystemError
@@ -118,7 +118,7 @@ def _cmd_run(args):
     system, connectors = _load(args.system)
     if args.t_end is not None and not args.t_end > system.start_time:
         raise BadUsageError(f"--t-end {args.t_end!r}: must be > {system.start_time!r} s")
-    fmu_dir = None if args.in_process else ensure_built(args.fmu_dir, log=_note)
+    fmu_dir = None if args.in_process else _fmus_for(system, args.fmu_dir)
     if not args.in_process:
         for warning in validate_system(system, connectors, fmu_dir, check_fmus=False):
             _note(f"warning: {warning}")
@@ -133,6 +133,14 @@ def _cmd_run(args):
 
 def _note(text):
     print(f"triwheel: {text}", file=sys.stderr)
+
+
+def _fmus_for(system, fmu_dir):
+    """The FMU folder; triwheel's own FMUs are built there if the system needs them and they are stale."""
+    own = {spec.model for spec in FMUS}
+    if any(Path(c.source).stem in own and not Path(c.source).is_file() for c in system.components):
+        return ensure_built(fmu_dir, log=_note)
+    return Path(fmu_dir)
 
 
 def _cmd_info(args):

@@ -7,11 +7,14 @@ FMU's log messages attached to every error.
 """
 
 import ctypes
+import itertools
 import re
 import shutil
+import sys
 import tempfile
 import zipfile
 from pathlib import Path, PurePosixPath
+from xml.etree import ElementTree as ET
 
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
@@ -50,6 +53,13 @@ def describe(path: Path):
     path = Path(path)
     check_archive(path)
     try:
+        with zipfile.ZipFile(path) as zf:
+            version = ET.fromstring(zf.read("modelDescription.xml")).get("fmiVersion")
+    except (KeyError, ET.ParseError) as exc:
+        raise BadSystemError(f"{path}: cannot read modelDescription.xml ({exc})") from None
+    if version != "2.0":
+        raise BadSystemError(f"{path}: FMI version {version} is not supported (expected 2.0)")
+    try:
         md = read_model_description(str(path), validate=False)
     except Exception as exc:  # noqa: BLE001 - fmpy raises many kinds for a broken modelDescription.xml
         raise BadSystemError(f"{path}: cannot read modelDescription.xml ({exc})") from None
@@ -61,14 +71,9 @@ def describe(path: Path):
 
 
 def resolve_fmu(component, system, fmu_dir=None) -> Path:
-    """The FMU file of a component: its source relative to the system file, else in ``fmu_dir``."""
+    """The FMU file of a component: its source as the system file gives it, else by name in ``fmu_dir``."""
     src = Path(component.source)
-    candidates = [src] if src.is_absolute() else []
-    if fmu_dir is not None:
-        candidates.append(Path(fmu_dir) / src.name)
-    if not src.is_absolute() and system.origin and not system.origin.startswith("<"):
-        candidates.append(Path(system.origin).parent / src)
-    candidates.append(src)
+    candidates = [src] + ([Path(fmu_dir) / src.name] if fmu_dir is not None else [])
     for c in candidates:
         if c.is_file():
             return c
@@ -83,6 +88,20 @@ def parameter_types(system, fmu_dir=None) -> dict:
         md = describe(resolve_fmu(c, system, fmu_dir))
         out[c.name] = {v.name: v.type for v in md.modelVariables if v.causality == "parameter"}
     return out
+
+
+def _route_message(env, instance, status, category, message):
+    """The one FMI logger: fmpy's formatting proxy keeps a single (static) Python logger for
+    every FMU, so messages are routed to their slave by the component environment."""
+    messages = _ROUTES.get(env or 0)
+    if messages is not None:
+        text = message.decode("utf-8", "replace") if message else ""
+        messages.append((_STATUS[status] if 0 <= status < len(_STATUS) else str(status), text))
+
+
+_ROUTES = {}
+_ROUTE_IDS = itertools.count(1)
+_ROUTING_LOGGER = fmi2CallbackLoggerTYPE(_route_message)
 
 
 class FmuSlave:
@@ -104,10 +123,13 @@ class FmuSlave:
         self._unzipdir = tempfile.mkdtemp(prefix=f"triwheel_{name}_")
         from fmpy import extract
         extract(str(self.path), self._unzipdir)
+        self._route = next(_ROUTE_IDS)
+        _ROUTES[self._route] = self.messages
         self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.logger = _ROUTING_LOGGER
         self._callbacks.allocateMemory = defaultCallbacks.allocateMemory
         self._callbacks.freeMemory = defaultCallbacks.freeMemory
+        self._callbacks.componentEnvironment = ctypes.c_void_p(self._route)
         addLoggerProxy(ctypes.byref(self._callbacks))
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzipdir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
@@ -120,10 +142,6 @@ class FmuSlave:
     def from_component(cls, component, system, fmu_dir=None) -> "FmuSlave":
         return cls(component.name, resolve_fmu(component, system, fmu_dir), component.parameters)
 
-    def _log(self, env, instance, status, category, message):
-        text = message.decode("utf-8", "replace") if message else ""
-        self.messages.append((_STATUS[status] if 0 <= status < len(_STATUS) else str(status), text))
-
     def _guard(self, call, fn, t):
         """Run an FMI call; an error becomes a SimulationError carrying the FMU's last error message."""
         seen = len(self.messages)
@@ -134,7 +152,8 @@ class FmuSlave:
                 self._fatal = True          # pythonfmu: such an instance must not be freed (double free)
             logged = [m for s, m in self.messages[seen:] if s in ("error", "fatal")] or \
                      [m for _, m in self.messages[seen:]]
-            detail = _clean(logged[-1]) if logged else f"{exc.function} returned {_STATUS[exc.status]}"
+            # the FMU's own message comes first; pythonfmu appends a generic one
+            detail = _clean(logged[0]) if logged else f"{exc.function} returned {_STATUS[exc.status]}"
             raise SimulationError(self.name, call, t, detail) from None
 
     def _apply_parameters(self):
@@ -225,6 +244,7 @@ class FmuSlave:
                     pass
                 self._free()
         finally:
+            _ROUTES.pop(self._route, None)
             shutil.rmtree(self._unzipdir, ignore_errors=True)
 
     def _free(self):
@@ -240,3 +260,6 @@ class FmuSlave:
         if finalize is not None:
             finalize()
         self.fmu.freeLibrary()
+        # pythonfmu appends each instance's resources folder to sys.path and never removes it
+        resources = str(Path(self._unzipdir, "resources"))
+        sys.path[:] = [p for p in sys.path if p != resources]

@@ -22,6 +22,7 @@ The master knows only names and numbers: any slave with the interface of
 """
 
 import math
+from math import isfinite
 from dataclasses import dataclass
 from time import perf_counter
 
@@ -131,7 +132,11 @@ class Master:
             held = self._held[i]
             for j, (s, p) in enumerate(self.transfers[i]):
                 if k % comm[s] == 0:
-                    held[j] = self._value(s, t)[p]
+                    v = self._value(s, t)[p]
+                    if not isfinite(v):          # a diverging run stops where it diverges
+                        raise SimulationError(self.names[s], "get outputs", t,
+                                              f"output {self.outputs[s][p]} = {v!r} is not finite")
+                    held[j] = v
             self._call(i, "set inputs", t, self.slaves[i].set_inputs, list(held))
 
     def run(self, t_end: float, observers=(), progress=None) -> RunStats:

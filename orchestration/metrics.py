@@ -44,7 +44,10 @@ def settle_time(t, position_error, threshold=SETTLE_THRESHOLD_M):
 
 
 def summarize(data: dict, roles: dict, t_start: float, t_end: float) -> dict:
-    """Tracking figures of a run (whole run unless said; RMS over the second half)."""
+    """Tracking figures of a run (whole run unless said; RMS over the second half); {} if not a robot run."""
+    needed = [roles[k] for k in ("x", "y", "theta", "phi", "x_d", "y_d", "theta_d", "phi_d", "t_sample")]
+    if not all(c in data for c in needed + list(roles["theta_hat"]) + list(roles["tau"])):
+        return {}
     err = tracking_errors(data, roles)
     if len(err["time"]) == 0:
         return {}

@@ -1,6 +1,7 @@
 """Observers of a run: a CSV recorder that writes as the run goes (and keeps the columns for analysis)."""
 
 from pathlib import Path
+from time import perf_counter
 
 #: Results are flushed to disk at least this often, in simulated seconds.
 FLUSH_INTERVAL_S = 1.0
@@ -18,8 +19,10 @@ class CsvRecorder:
         self._file.write(",".join(self.columns) + "\n")
         self._flush_every = max(1, round(FLUSH_INTERVAL_S / base_step))
         self._flushed = 0
+        self.busy = 0.0                                   # seconds spent recording (an observer's cost)
 
     def observe(self, k: int, t: float, values) -> None:
+        t0 = perf_counter()
         row = [t]
         for vals in values:
             row.extend(vals)
@@ -31,6 +34,7 @@ class CsvRecorder:
         if k - self._flushed >= self._flush_every:
             self._file.flush()
             self._flushed = k
+        self.busy += perf_counter() - t0
 
     def close(self) -> None:
         if not self._file.closed:

@@ -9,10 +9,10 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..components.configure import PARAMETERS, defaults
+from ..components.configure import BUILDERS, PARAMETERS, defaults
 from ..components.planner import parse_waypoints
 from ..components.errors import TriwheelError
-from .errors import BadUsageError, SimulationError
+from .errors import BadSystemError, BadUsageError, SimulationError
 from .inprocess import InProcessSlave
 from .master import Master
 from .metrics import summarize
@@ -47,6 +47,19 @@ def make_slaves(system, in_process: bool, fmu_dir=None) -> dict:
         return {c.name: InProcessSlave(c.name, c.kind, c.parameters) for c in system.components}
     from .fmu_slave import FmuSlave
     return {c.name: FmuSlave.from_component(c, system, fmu_dir) for c in system.components}
+
+
+def prevalidate(system) -> None:
+    """Check the parameters of components triwheel knows before any FMU loads (bad input: exit 2).
+
+    An FMU would refuse them too, but only at initialisation, as a failed run.
+    """
+    for c in system.components:
+        if c.kind in BUILDERS:
+            try:
+                BUILDERS[c.kind](dict(c.parameters))
+            except TriwheelError as exc:
+                raise BadSystemError(f"{system.origin}: component {c.name}: {exc}") from None
 
 
 def parameter_values(system, slaves) -> dict:
@@ -91,6 +104,7 @@ def run_system(system, out_dir, *, t_end=None, coupling="sampled", in_process=Fa
         probe.unlink()
     except OSError as exc:
         raise BadUsageError(f"output directory {str(out_dir)!r} cannot be written: {exc.strerror}") from None
+    prevalidate(system)
     slaves = make_slaves(system, in_process, fmu_dir)
     master = Master(system, slaves, coupling, coalesce)
     params = parameter_values(system, slaves)
@@ -98,11 +112,13 @@ def run_system(system, out_dir, *, t_end=None, coupling="sampled", in_process=Fa
     write_ssd(system, out_dir / SSD_NAME)
     recorder = CsvRecorder(out_dir / "results.csv", master.names, master.outputs, every, system.base_step)
     update, close_bar = _progress_bar(round((t_end - system.start_time) / system.base_step)) if progress else (None, lambda: None)
-    status, error = "ok", None
+    status, error, interrupted = "ok", None, False
     try:
         master.run(t_end, [recorder], update)
     except SimulationError as exc:
         status, error = "failed", str(exc)
+    except KeyboardInterrupt:
+        status, error, interrupted = "interrupted", "interrupted (SIGINT)", True
     finally:
         recorder.close()
         close_bar()
@@ -118,9 +134,12 @@ def run_system(system, out_dir, *, t_end=None, coupling="sampled", in_process=Fa
         "in_process": in_process, "wall_time_s": stats.wall_time_s,
         "realtime_factor": simulated / stats.wall_time_s if stats.wall_time_s > 0 else None,
         "steps": stats.steps, "do_step_calls": stats.do_step_calls, "fmu_time_s": stats.component_time_s,
+        "recorder_time_s": recorder.busy,
         "status": status, "error": error,
     })
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if interrupted:
+        raise KeyboardInterrupt
     if recorder.rows and all(col in recorder.columns for col in (ROLES["x"], ROLES["x_d"], ROLES["t_sample"])):
         data = recorder.data()
         waypoints = _waypoints(params)

@@ -13,6 +13,7 @@ Written with the standard library: pyssp-standard writes SSD but not annotations
 and the subset needed here is small.
 """
 
+import tempfile
 import zipfile
 from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree as ET
@@ -53,9 +54,16 @@ def _load_ssd_bytes(path: Path):
         if not zipfile.is_zipfile(path):
             raise BadSystemError(f"{path}: not an SSP archive (not a zip file)")
         with zipfile.ZipFile(path) as zf:
-            if SSD_NAME not in zf.namelist():
+            names = zf.namelist()
+            if SSD_NAME not in names:
                 raise BadSystemError(f"{path}: archive has no {SSD_NAME}")
-            return zf.read(SSD_NAME), path.parent, path
+            for name in names:
+                p = PurePosixPath(name.replace("\\", "/"))
+                if p.is_absolute() or ".." in p.parts:
+                    raise BadSystemError(f"{path}: entry {name!r} escapes the archive; refusing to extract")
+            folder = Path(tempfile.mkdtemp(prefix="triwheel_ssp_"))
+            zf.extractall(folder)       # the FMUs it carries, under resources/
+        return (folder / SSD_NAME).read_bytes(), folder, path
     return path.read_bytes(), path.parent, None
 
 

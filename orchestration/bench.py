@@ -1,0 +1,145 @@
+"""``triwheel bench``: how fast the loop runs, in process and through the FMUs, and where the time goes.
+
+Every measurement runs the Section V scenario (``--quick``: its first 5 s) at
+least three times in this one process and reports median, min and max. A
+benchmark, not a test: the tests only check that ``bench --quick`` runs and
+writes well-formed JSON.
+"""
+
+import json
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from .errors import BadUsageError
+from .run import run_system
+from .scenario import section_v_system
+
+HELP = "measure the in-process loop, the FMU co-simulation and the master's overhead"
+#: Targets of the performance issue (ratios measured side by side in one run).
+TARGETS = {"fmu_sampled_over_in_process": 1.2, "master_overhead_fraction": 0.10,
+           "in_process_realtime_factor": 60.0, "fmu_sampled_realtime_factor": 50.0}
+#: jacobi needs a softer steering gain to stay stable (docs/coupling.md).
+JACOBI_OVERRIDES = {"DynamicController": {"K_s2": 5.0}}
+
+
+def add_arguments(parser):
+    parser.add_argument("--quick", action="store_true", help="5 simulated seconds instead of 45")
+    parser.add_argument("--repeat", type=int, default=3, help="runs per measurement (default 3, at least 3)")
+    parser.add_argument("--out", type=Path, help="write the results as JSON here")
+    parser.add_argument("--fmu-dir", type=Path, help="FMUs to use (default: build into a temporary folder)")
+
+
+def _stats(values):
+    return {"median": statistics.median(values), "min": min(values), "max": max(values), "runs": values}
+
+
+def machine() -> dict:
+    """What the numbers were measured on."""
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import fmpy
+    import numpy
+    import pythonfmu
+    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(),
+            "python": sys.version.split()[0], "numpy": numpy.__version__, "fmpy": fmpy.__version__,
+            "pythonfmu": pythonfmu.__version__}
+
+
+
+def _one(system, t_end, coupling, in_process, fmu_dir, work):
+    out = Path(tempfile.mkdtemp(dir=work))
+    result = run_system(system, out, t_end=t_end, coupling=coupling, in_process=in_process, fmu_dir=fmu_dir,
+                        progress=False)
+    s = result.summary
+    if s["status"] != "ok":
+        raise BadUsageError(f"bench: {coupling} {'in-process' if in_process else 'FMU'} run failed: {s['error']}")
+    return s
+
+
+def measure(t_end, repeat, fmu_dir, work, log=print) -> dict:
+    """All measurements; returns the JSON-ready dict."""
+    system = section_v_system()
+    runs = {}
+    plan = [("in_process", system, "sampled", True), ("fmu_sampled", system, "sampled", False),
+            ("fmu_jacobi", system.with_parameters(JACOBI_OVERRIDES), "jacobi", False),
+            ("in_process_jacobi", system.with_parameters(JACOBI_OVERRIDES), "jacobi", True)]
+    for name, sys_, coupling, in_process in plan:
+        runs[name] = [_one(sys_, t_end, coupling, in_process, fmu_dir, work) for _ in range(repeat)]
+        log(f"bench: {name}: median {statistics.median(r['wall_time_s'] for r in runs[name]):.3f} s")
+    res = {name: _stats([r["wall_time_s"] for r in rs]) for name, rs in runs.items()}
+    med = {name: v["median"] for name, v in res.items()}
+    overhead = [r["wall_time_s"] - sum(r["fmu_time_s"].values()) for r in runs["fmu_sampled"]]
+    algorithm = [o - r["recorder_time_s"] for o, r in zip(overhead, runs["fmu_sampled"])]
+    per_step = {}
+    fmu_med, inproc_med = runs["fmu_sampled"][len(runs["fmu_sampled"]) // 2], runs["in_process"][len(runs["in_process"]) // 2]
+    for comp, calls in fmu_med["do_step_calls"].items():
+        fmu_us = 1e6 * fmu_med["fmu_time_s"][comp] / calls
+        own_us = 1e6 * inproc_med["fmu_time_s"][comp] / inproc_med["do_step_calls"][comp]
+        per_step[comp] = {"fmu_us_per_step": fmu_us, "component_us_per_step": own_us,
+                          "fmi_overhead_us_per_step": fmu_us - own_us, "do_step_calls": calls}
+    ratios = {"fmu_sampled_over_in_process": med["fmu_sampled"] / med["in_process"],
+              "fmu_jacobi_over_in_process_jacobi": med["fmu_jacobi"] / med["in_process_jacobi"],
+              "master_overhead_fraction": statistics.median(overhead) / med["fmu_sampled"],
+              "master_algorithm_fraction": statistics.median(algorithm) / med["fmu_sampled"],
+              "recorder_fraction": statistics.median(r["recorder_time_s"] for r in runs["fmu_sampled"])
+              / med["fmu_sampled"],
+              "in_process_realtime_factor": t_end / med["in_process"],
+              "fmu_sampled_realtime_factor": t_end / med["fmu_sampled"]}
+    targets = {}
+    for key, target in TARGETS.items():
+        lower_is_better = key in ("fmu_sampled_over_in_process", "master_overhead_fraction")
+        value = ratios[key]
+        targets[key] = {"value": value, "target": target, "met": value <= target if lower_is_better else value >= target}
+    return {"machine": machine(), "scenario": {"system": system.origin, "t_end_s": t_end, "repeat": repeat,
+                                               "record_interval_s": 0.01, "jacobi_overrides": JACOBI_OVERRIDES},
+            "wall_time_s": res, "master_overhead_s": _stats(overhead), "master_algorithm_s": _stats(algorithm),
+            "per_fmu_step": per_step,
+            "ratios": ratios, "targets": targets}
+
+
+def _table(report) -> str:
+    lines = [f"{'measurement':<28}{'median s':>10}{'min s':>10}{'max s':>10}"]
+    for name, v in report["wall_time_s"].items():
+        lines.append(f"{name:<28}{v['median']:>10.3f}{v['min']:>10.3f}{v['max']:>10.3f}")
+    for key, label in (("master_overhead_s", "master + recorder"), ("master_algorithm_s", "master algorithm")):
+        v = report[key]
+        lines.append(f"{label:<28}{v['median']:>10.3f}{v['min']:>10.3f}{v['max']:>10.3f}")
+    lines.append("")
+    lines.append(f"{'per FMU step':<24}{'FMU us':>10}{'own us':>10}{'FMI us':>10}{'calls':>8}")
+    for comp, v in report["per_fmu_step"].items():
+        lines.append(f"{comp:<24}{v['fmu_us_per_step']:>10.1f}{v['component_us_per_step']:>10.1f}"
+                     f"{v['fmi_overhead_us_per_step']:>10.1f}{v['do_step_calls']:>8}")
+    lines.append("")
+    for key, v in report["targets"].items():
+        lines.append(f"{key:<36}{v['value']:>8.3f}  target {v['target']:<6} {'met' if v['met'] else 'NOT met'}")
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    if args.repeat < 3:
+        raise BadUsageError(f"--repeat {args.repeat}: at least 3 runs per measurement")
+    t_end = 5.0 if args.quick else section_v_system().stop_time
+    with tempfile.TemporaryDirectory(prefix="triwheel-bench-") as work:
+        fmu_dir = args.fmu_dir
+        if fmu_dir is None:
+            from ..fmus.build import build_all
+            fmu_dir = Path(work) / "fmus"
+            build_all(fmu_dir, log=None)
+        t0 = time.perf_counter()
+        report = measure(t_end, args.repeat, fmu_dir, work, log=lambda m: print(m, file=sys.stderr))
+        report["bench_wall_time_s"] = time.perf_counter() - t0
+    print(_table(report))
+    if args.out:
+        args.out.write_text(json.dumps(report, indent=2) + "\n")
+    return 0

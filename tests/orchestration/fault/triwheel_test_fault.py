@@ -1,0 +1,32 @@
+"""Fault-injection FMU for the reliability tests: passes u on as y, and fails or diverges on request."""
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu.enums import Fmi2Status
+
+# pythonfmu 0.7.0 drops one reference to this module's namespace per instantiation (see docs/fmus.md)
+globals().setdefault("_NAMESPACE_REFS", []).append(globals())
+
+
+class Fault(Fmi2Slave):
+    """y = u + time; doStep fails from fail_time on; y becomes NaN from nan_time on."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.u, self.y, self.time = 0.0, 0.0, 0.0
+        self.fail_time, self.nan_time = 1e9, 1e9
+        self.register_variable(Real("u", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                                    description="input [1]"))
+        self.register_variable(Real("y", causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                                    description="u + time, or NaN [1]"))
+        self.register_variable(Real("fail_time", causality=Fmi2Causality.parameter,
+                                    variability=Fmi2Variability.fixed, description="doStep fails from here [s]"))
+        self.register_variable(Real("nan_time", causality=Fmi2Causality.parameter,
+                                    variability=Fmi2Variability.fixed, description="y is NaN from here [s]"))
+
+    def do_step(self, current_time, step_size):
+        if current_time >= self.fail_time:
+            self.log(f"injected fault at t = {current_time}", Fmi2Status.error)
+            return False
+        self.time = current_time + step_size
+        self.y = float("nan") if self.time >= self.nan_time else self.u + self.time
+        return True
