@@ -33,6 +33,7 @@ class ComponentSlave(Fmi2Slave):
 
     kind: str = ""            # key into components.configure.BUILDERS
     default_step: float = 0.0
+    _start_time = 0.0         # set by setup_experiment
     author = "triwheel"
     license = "MIT"
     version = "0.1.0"
@@ -138,8 +139,6 @@ class ComponentSlave(Fmi2Slave):
         super().set_real(vrs, values)
 
     # -- FMI calls ---------------------------------------------------------------
-    _start_time = 0.0
-
     def setup_experiment(self, start_time, stop_time, tolerance):
         self._start_time = float(start_time or 0.0)
 

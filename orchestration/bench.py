@@ -1,6 +1,6 @@
 """``triwheel bench``: how fast the loop runs, in process and through the FMUs, and where the time goes.
 
-Every measurement runs the Section V scenario (``--quick``: its first 5 s) at
+Every measurement runs the Section V scenario (``--quick``: its first 2 s) at
 least three times in this one process and reports median, min and max. A
 benchmark, not a test: the tests only check that ``bench --quick`` runs and
 writes well-formed JSON.
@@ -20,6 +20,8 @@ from .run import run_system
 from .scenario import section_v_system
 
 HELP = "measure the in-process loop, the FMU co-simulation and the master's overhead"
+#: Simulated seconds of `--quick` (for the tests).
+QUICK_T_END = 2.0
 #: Targets of the performance issue (ratios measured side by side in one run).
 TARGETS = {"fmu_sampled_over_in_process": 1.2, "master_overhead_fraction": 0.10,
            "in_process_realtime_factor": 60.0, "fmu_sampled_realtime_factor": 50.0}
@@ -28,7 +30,7 @@ JACOBI_OVERRIDES = {"DynamicController": {"K_s2": 5.0}}
 
 
 def add_arguments(parser):
-    parser.add_argument("--quick", action="store_true", help="5 simulated seconds instead of 45")
+    parser.add_argument("--quick", action="store_true", help=f"{QUICK_T_END:g} simulated seconds instead of 45")
     parser.add_argument("--repeat", type=int, default=3, help="runs per measurement (default 3, at least 3)")
     parser.add_argument("--out", type=Path, help="write the results as JSON here")
     parser.add_argument("--fmu-dir", type=Path, help="FMUs to use (default: build into a temporary folder)")
@@ -129,7 +131,7 @@ def _table(report) -> str:
 def run(args) -> int:
     if args.repeat < 3:
         raise BadUsageError(f"--repeat {args.repeat}: at least 3 runs per measurement")
-    t_end = 5.0 if args.quick else section_v_system().stop_time
+    t_end = QUICK_T_END if args.quick else section_v_system().stop_time
     with tempfile.TemporaryDirectory(prefix="triwheel-bench-") as work:
         fmu_dir = args.fmu_dir
         if fmu_dir is None:

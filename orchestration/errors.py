@@ -3,7 +3,6 @@
 from ..components.errors import TriwheelError
 
 
-
 class BadSystemError(TriwheelError, ValueError):
     """The system description (file, component, connection, step size) is invalid."""
 
