@@ -12,7 +12,7 @@ process without sharing modules.
 import hashlib
 import uuid
 from pathlib import Path
-from xml.etree.ElementTree import SubElement, tostring
+from xml.etree.ElementTree import Element, SubElement, tostring
 
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Integer, Real, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status, Fmi2Variability
@@ -185,6 +185,11 @@ class ComponentSlave(Fmi2Slave):
             real = node.find("Real")
             if real is not None and real.get("start") is not None:
                 real.set("start", repr(float(var.getter())))   # round-trip exact, not 16 digits
+        # doStep(t, k h) equals k steps of h with the inputs held (internal fixed step or sample
+        # loop): a master may merge steps nobody observes (orchestration/master.py, "coalesce")
+        vendor = Element("VendorAnnotations")
+        SubElement(SubElement(vendor, "Tool", name="triwheel"), "StepInvariant")
+        root.insert(list(root).index(root.find("ModelVariables")), vendor)
         structure = root.find("ModelStructure")
         for child in list(structure):
             structure.remove(child)

@@ -70,6 +70,13 @@ def describe(path: Path):
     return md
 
 
+def _declares_step_invariance(path: Path) -> bool:
+    """True if the FMU states (triwheel vendor annotation) that a long step equals many short ones."""
+    with zipfile.ZipFile(path) as zf:
+        root = ET.fromstring(zf.read("modelDescription.xml"))
+    return root.find("VendorAnnotations/Tool[@name='triwheel']/StepInvariant") is not None
+
+
 def resolve_fmu(component, system, fmu_dir=None) -> Path:
     """The FMU file of a component: its source as the system file gives it, else by name in ``fmu_dir``."""
     src = Path(component.source)
@@ -111,6 +118,7 @@ class FmuSlave:
         self.name, self.path = name, Path(path)
         self.md = describe(self.path)
         self.variables = {v.name: v for v in self.md.modelVariables}
+        self.step_invariant = _declares_step_invariance(self.path)
         self.input_names = tuple(v.name for v in self.md.modelVariables if v.causality == "input")
         self.output_names = tuple(v.name for v in self.md.modelVariables if v.causality == "output")
         self.parameters = dict(parameters)

@@ -19,6 +19,7 @@ class InProcessSlave:
         self.input_names = tuple(self.component.inputs)
         self.output_names = tuple(self.component.outputs)
         self._in, self._out = (), ()
+        self.step_invariant = True       # every component steps k periods exactly as k steps
 
     def bind(self, inputs, outputs) -> None:
         """Choose the inputs ``set_inputs`` writes and the outputs ``get_outputs`` returns, in order."""

@@ -46,10 +46,12 @@ class Master:
     """Couples the slaves of a :class:`~triwheel.orchestration.system.System`.
 
     ``coalesce`` (default on) lets a component whose inputs are held and whose outputs
-    nobody reads for several of its steps take them as one longer FMI step (the plant
-    integrates at its own internal step, so results are bit-identical): its step is
+    nobody reads for several of its steps take them as one longer FMI step: its step is
     the greatest common divisor of lcm(own step, other's step) over every component it
-    exchanges values with, and of lcm(own step, recording interval) when recorded.
+    exchanges values with, and of lcm(own step, recording interval) when recorded. Only
+    slaves with ``step_invariant`` set (triwheel's FMUs declare it in a vendor annotation:
+    the plant integrates at its own internal step, the sampled blocks loop over their
+    periods) are merged, so results stay bit-identical; any other FMU steps at its own size.
     """
 
     def __init__(self, system, slaves: dict, coupling: str = "sampled", coalesce: bool = True):
@@ -100,6 +102,9 @@ class Master:
             return list(self.factors)
         out = []
         for i, n in enumerate(self.factors):
+            if not getattr(self.slaves[i], "step_invariant", False):
+                out.append(n)
+                continue
             periods = [math.lcm(n, self.factors[j]) for j in self.neighbours[i] if j != i]
             if record_every is not None:
                 periods.append(math.lcm(n, record_every))

@@ -18,6 +18,7 @@ class Clock:
 
     def __init__(self, name, feedthrough=False, fail_at=None):
         self.name, self.feedthrough, self.fail_at = name, feedthrough, fail_at
+        self.step_invariant = True
         self.input_names, self.output_names = ("u",), ("y",)
         self.steps, self.seen = [], []          # tick times of do_step; (time, input) at every set
 
@@ -152,3 +153,12 @@ def test_coalesced_steps_change_nothing_observable(coupling):
             assert stats.do_step_calls == {"A": 30, "B": 30, "C": 10, "D": 6}
         assert stats.steps == {"A": 60, "B": 30, "C": 20, "D": 6}     # own steps either way
     assert seen[True] == seen[False]
+
+
+def test_slaves_that_do_not_declare_step_invariance_are_never_merged():
+    system = _system([("A", 1), ("B", 10)], [("A", "y", "B", "u"), ("B", "y", "A", "u")])
+    slaves = {"A": Clock("A"), "B": Clock("B")}
+    slaves["A"].step_invariant = False            # e.g. a third-party FMU with its own solver step
+    master = Master(system, slaves)
+    stats = master.run(20 * H)
+    assert master.comm == [1, 10] and stats.do_step_calls == {"A": 20, "B": 2}
