@@ -82,7 +82,10 @@ class Plant:
         """Integrate from t to t + h with (tau1, tau2) held, in whole internal steps."""
         check_finite("Plant", INPUT_NAMES, (self.tau1, self.tau2))
         k = self.clock.ticks_in(t, h)
-        x = self._integrate(self._x, k, self.clock.period)
+        try:
+            x = self._integrate(self._x, k, self.clock.period)
+        except (ValueError, OverflowError, ZeroDivisionError):   # sin(inf), inf * 0, singular M: diverged
+            x = (float("nan"),) * len(STATE_NAMES)
         if not isfinite(sum(x)):
             raise InputError(f"Plant: the state diverged (not finite) at t = {t + h!r} s "
                              f"with tau1 = {self.tau1!r}, tau2 = {self.tau2!r}: {dict(zip(STATE_NAMES, x))}")

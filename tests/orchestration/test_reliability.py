@@ -121,9 +121,10 @@ def test_sigint_flushes_results_and_exits_130(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "triwheel.orchestration.cli", "run", "--in-process",
                              "--t-end", "900", "--out", str(out), "--no-progress"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    deadline = time.time() + 60
-    while not (out / "results.csv").exists() or (out / "results.csv").stat().st_size < 20000:
-        assert time.time() < deadline and proc.poll() is None
+    deadline = time.time() + 120
+    # rows are flushed every simulated second (100 rows, about 65 kB): wait for two flushes
+    while not (out / "results.csv").exists() or (out / "results.csv").stat().st_size < 130_000:
+        assert time.time() < deadline and proc.poll() is None, proc.stderr.read().decode() if proc.poll() else ""
         time.sleep(0.1)
     proc.send_signal(signal.SIGINT)
     assert proc.wait(timeout=60) == 130
