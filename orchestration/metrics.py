@@ -40,7 +40,7 @@ def settle_time(t, position_error, threshold=SETTLE_THRESHOLD_M):
         return float(t[0])
     if above[-1] == len(t) - 1:
         return None
-    return float(t[above[-1] + 1])
+    return round(float(t[above[-1] + 1]), 9)     # a tick time: k * h, shown without float noise
 
 
 def summarize(data: dict, roles: dict, t_start: float, t_end: float) -> dict:

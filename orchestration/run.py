@@ -89,9 +89,10 @@ def _progress_bar(total_ticks):
 
 
 def run_system(system, out_dir, *, t_end=None, coupling="sampled", in_process=False, fmu_dir=None,
-               record_interval=DEFAULT_RECORD_INTERVAL, progress=True, coalesce=True) -> RunResult:
-    """Run ``system`` and write results.csv, summary.json, the figures, parameters.json and the
-    system that ran (SystemStructure.ssd, with every override as a parameter binding) to ``out_dir``."""
+               record_interval=DEFAULT_RECORD_INTERVAL, progress=True, coalesce=True, figures=True) -> RunResult:
+    """Run ``system`` and write results.csv, summary.json, the figures (unless ``figures`` is False),
+    parameters.json and the system that ran (SystemStructure.ssd, with every override as a parameter
+    binding) to ``out_dir``."""
     t_end = system.stop_time if t_end is None else t_end
     if t_end is None or not t_end > system.start_time:
         raise BadUsageError(f"--t-end = {t_end!r} s must be > the start time {system.start_time!r} s")
@@ -140,7 +141,7 @@ def run_system(system, out_dir, *, t_end=None, coupling="sampled", in_process=Fa
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if interrupted:
         raise KeyboardInterrupt
-    if recorder.rows and all(col in recorder.columns for col in (ROLES["x"], ROLES["x_d"], ROLES["t_sample"])):
+    if figures and recorder.rows and all(c in recorder.columns for c in (ROLES["x"], ROLES["x_d"], ROLES["t_sample"])):
         data = recorder.data()
         waypoints = _waypoints(params)
         trajectory_figure(data, ROLES, waypoints, out_dir / "fig6_trajectory.png")

@@ -72,12 +72,16 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=100, help="short `triwheel run` processes")
     ap.add_argument("--loads", type=int, default=100, help="processes loading all three FMUs")
     ap.add_argument("--unpatched", action="store_true", help="without the pythonfmu workarounds")
+    ap.add_argument("--without", choices=("namespace", "finalize"),
+                    help="remove only one workaround: the namespace reference, or the finalize call")
     args = ap.parse_args()
+    drop_namespace = args.unpatched or args.without == "namespace"
+    drop_finalize = args.unpatched or args.without == "finalize"
     work = Path(tempfile.mkdtemp(prefix="triwheel-stress-"))
     fmus = work / "fmus"
     subprocess.run([sys.executable, "-m", "triwheel.orchestration.cli", "build", "--out", str(fmus)],
                    check=True, capture_output=True)
-    if args.unpatched:
+    if drop_namespace:
         unpatch(fmus, work / "unpatched")
         fmus = work / "unpatched"
     env = dict(os.environ)
@@ -88,10 +92,11 @@ def main() -> int:
                               capture_output=True, env=env)
         runs[outcome(proc)] += 1
     for i in range(args.loads):
-        proc = subprocess.run([sys.executable, "-c", LOADER, str(fmus), "0" if args.unpatched else "1"],
+        proc = subprocess.run([sys.executable, "-c", LOADER, str(fmus), "0" if drop_finalize else "1"],
                               capture_output=True, env=env)
         loads[outcome(proc)] += 1
-    report = {"unpatched": args.unpatched, "triwheel_run": dict(runs), "load_all_fmus": dict(loads)}
+    report = {"namespace_fix": not drop_namespace, "finalize": not drop_finalize,
+              "triwheel_run": dict(runs), "load_all_fmus": dict(loads)}
     print(json.dumps(report, indent=2))
     abnormal = sum(v for k, v in runs.items() if k != "ok") + sum(v for k, v in loads.items() if k != "ok")
     return 1 if abnormal else 0
