@@ -94,15 +94,15 @@ class DynamicController:
         s1, s2 = eu1 + lam1 * ey1, eu2 + lam2 * ey2           # (37) s = u_tilde + Lambda y_tilde
         us1, us2 = uc1 - lam1 * ey1, uc2 - lam2 * ey2         # u_s = u_c - Lambda y_tilde
         us1_dot, us2_dot = uc1_dot - lam1 * eu1, uc2_dot - lam2 * eu2
-        D = regressor(y2, u2, us1, us2, us1_dot, us2_dot, self._eta_a)   # (38)
-        th = self._theta_hat
-        f1 = sum(d * t for d, t in zip(D[0], th)) - k1 * s1               # Delta Theta_hat - K_s s
-        f2 = sum(d * t for d, t in zip(D[1], th)) - k2 * s2
+        (a1, a2, a3, a4), (_, _, _, b4) = regressor(y2, u2, us1, us2, us1_dot, us2_dot, self._eta_a)  # (38)
+        t1, t2, t3, t4 = self._theta_hat
+        f1 = a1 * t1 + a2 * t2 + a3 * t3 + a4 * t4 - k1 * s1              # Delta Theta_hat - K_s s
+        f2 = b4 * t4 - k2 * s2                                            # (row 2 of Delta is 0, 0, 0, b4)
         (b11, b12), (_, b22) = input_matrix_inverse(y2, self._eta_a)
         self.tau1, self.tau2 = b11 * f1 + b12 * f2, b22 * f2              # (40) tau = B^-1 [...]
         self.s1, self.s2 = s1, s2
-        self._theta_hat_dot = tuple(-(D[0][i] * s1 + D[1][i] * s2) / g    # (40) -Gamma^-1 Delta^T s
-                                    for i, g in enumerate(self.params.Gamma))
+        g1, g2, g3, g4 = self.params.Gamma                                # (40) -Gamma^-1 Delta^T s
+        self._theta_hat_dot = (-(a1 * s1) / g1, -(a2 * s1) / g2, -(a3 * s1) / g3, -(a4 * s1 + b4 * s2) / g4)
         self._key = key
 
     def do_step(self, t: float, h: float) -> None:

@@ -110,10 +110,58 @@ def measure(t_end, repeat, fmu_dir, work, log=print) -> dict:
             "ratios": ratios, "targets": targets}
 
 
+def engines(t_end, repeat, fmu_dir, work, log=print) -> dict:
+    """The exported system in libcosim and Ecos (each run in its own process), wall time of the run."""
+    import subprocess
+    from .export import export_bundle
+    bundle = export_bundle(section_v_system().with_parameters(JACOBI_OVERRIDES), Path(work) / "bundle", fmu_dir)
+    out = {}
+    for engine in ("libcosim", "ecos"):
+        walls = []
+        for i in range(repeat):
+            res = Path(work) / f"{engine}{i}"
+            proc = subprocess.run([sys.executable, str(bundle.runner), engine, "--system", str(bundle.ssp),
+                                   "--t-end", repr(t_end), "--out", str(res)], capture_output=True, text=True)
+            if proc.returncode != 0:
+                raise BadUsageError(f"bench: {engine} run failed: {proc.stderr.strip()[-300:]}")
+            walls.append(json.loads((res / "summary.json").read_text())["wall_time_s"])
+        out[engine] = _stats(walls)
+        log(f"bench: {engine}: median {out[engine]['median']:.3f} s")
+    return out
+
+
+def sweep_throughput(t_end, runs, work, log=print) -> dict:
+    """Runs per second of one sweep of ``runs`` noise seeds on a warmed-up local cluster of 1 and 2 workers."""
+    from dask.distributed import Client, LocalCluster
+    from .sweep import run_sweep
+    from .sweep_spec import parse_spec
+    def spec(n, name):
+        return parse_spec({"sweep": {"name": name, "t_end": t_end}, "fixed": {"KinematicCompensator.noise": True},
+                           "axes": {"KinematicCompensator.seed": {"range": {"start": 1, "stop": n}}}})
+    out = {}
+    for workers in (1, 2):
+        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+                Client(cluster) as client:
+            # warm up: every worker imports triwheel and unpacks the FMUs before the clock starts
+            run_sweep(spec(workers, "warmup"), Path(work) / f"warmup{workers}", scheduler=cluster.scheduler_address,
+                      plots=False)
+            t0 = time.perf_counter()
+            result = run_sweep(spec(runs, "bench"), Path(work) / f"sweep{workers}",
+                               scheduler=cluster.scheduler_address, plots=False)
+            wall = time.perf_counter() - t0
+        out[f"{workers}_workers"] = {"runs": runs, "wall_time_s": wall, "runs_per_s": runs / wall,
+                                     "failed": result["failed"]}
+        log(f"bench: sweep with {workers} worker(s): {runs / wall:.2f} runs/s")
+    out["speedup"] = out["2_workers"]["runs_per_s"] / out["1_workers"]["runs_per_s"]
+    return out
+
+
 def _table(report) -> str:
     lines = [f"{'measurement':<28}{'median s':>10}{'min s':>10}{'max s':>10}"]
     for name, v in report["wall_time_s"].items():
         lines.append(f"{name:<28}{v['median']:>10.3f}{v['min']:>10.3f}{v['max']:>10.3f}")
+    for name, v in report.get("engines", {}).items():
+        lines.append(f"{name + ' (K_s2 = 5)':<28}{v['median']:>10.3f}{v['min']:>10.3f}{v['max']:>10.3f}")
     for key, label in (("master_overhead_s", "master + recorder"), ("master_algorithm_s", "master algorithm")):
         v = report[key]
         lines.append(f"{label:<28}{v['median']:>10.3f}{v['min']:>10.3f}{v['max']:>10.3f}")
@@ -122,6 +170,11 @@ def _table(report) -> str:
     for comp, v in report["per_fmu_step"].items():
         lines.append(f"{comp:<24}{v['fmu_us_per_step']:>10.1f}{v['component_us_per_step']:>10.1f}"
                      f"{v['fmi_overhead_us_per_step']:>10.1f}{v['do_step_calls']:>8}")
+    sw = report.get("sweep_throughput")
+    if sw:
+        lines.append("")
+        lines.append(f"sweep of {sw['1_workers']['runs']} runs: {sw['1_workers']['runs_per_s']:.2f} runs/s with 1 worker, "
+                     f"{sw['2_workers']['runs_per_s']:.2f} with 2 (x{sw['speedup']:.2f})")
     lines.append("")
     for key, v in report["targets"].items():
         lines.append(f"{key:<36}{v['value']:>8.3f}  target {v['target']:<6} {'met' if v['met'] else 'NOT met'}")
@@ -139,7 +192,16 @@ def run(args) -> int:
             fmu_dir = Path(work) / "fmus"
             build_all(fmu_dir, log=None)
         t0 = time.perf_counter()
-        report = measure(t_end, args.repeat, fmu_dir, work, log=lambda m: print(m, file=sys.stderr))
+        log = lambda m: print(m, file=sys.stderr)  # noqa: E731
+        report = measure(t_end, args.repeat, fmu_dir, work, log=log)
+        report["engines"] = engines(t_end, args.repeat, fmu_dir, work, log=log)
+        fastest = min(v["median"] for v in report["engines"].values())
+        report["targets"]["faster_than_libcosim_and_ecos"] = {
+            "value": report["wall_time_s"]["fmu_sampled"]["median"] / fastest, "target": 1.0,
+            "met": report["wall_time_s"]["fmu_sampled"]["median"] < fastest}
+        report["sweep_throughput"] = sweep_throughput(t_end, 4 if args.quick else 8, work, log=log)
+        report["targets"]["two_workers_speedup"] = {"value": report["sweep_throughput"]["speedup"], "target": 1.8,
+                                                    "met": report["sweep_throughput"]["speedup"] >= 1.8}
         report["bench_wall_time_s"] = time.perf_counter() - t0
     print(_table(report))
     if args.out:

@@ -20,17 +20,23 @@ class CsvRecorder:
         self._flush_every = max(1, round(FLUSH_INTERVAL_S / base_step))
         self._flushed = 0
         self.busy = 0.0                                   # seconds spent recording (an observer's cost)
+        self._last = [None] * len(outputs)                # per slave: the values list last written ...
+        self._text = [""] * len(outputs)                  # ... and its formatted text
 
     def observe(self, k: int, t: float, values) -> None:
         t0 = perf_counter()
-        row = [t]
-        for vals in values:
+        row, parts = [t], [repr(float(t))]
+        for j, vals in enumerate(values):
             row.extend(vals)
-        if any(type(v) is not float for v in row):   # e.g. numpy scalars would print as np.float64(...)
-            row = [float(v) for v in row]
+            if vals is not self._last[j]:                 # a slave's values are re-read only when they change
+                if any(type(v) is not float for v in vals):   # numpy scalars would print as np.float64(...)
+                    vals = [float(v) for v in vals]
+                # str() of a list of floats is their shortest round-trip repr, in one C call
+                self._text[j], self._last[j] = str(vals)[1:-1].replace(", ", ","), values[j]
+            if self._text[j]:
+                parts.append(self._text[j])
         self.rows.append(row)
-        # str() of a list of floats is their shortest round-trip repr, in one C call
-        self._file.write(str(row)[1:-1].replace(", ", ",") + "\n")
+        self._file.write(",".join(parts) + "\n")
         if k - self._flushed >= self._flush_every:
             self._file.flush()
             self._flushed = k
