@@ -95,11 +95,19 @@ def defaults(kind: str) -> dict:
     return {s.name: s.default for s in PARAMETERS[kind]}
 
 
+_PYTHON_TYPES = {"Real": (float, int), "Integer": (int,), "Boolean": (bool,), "String": (str,)}
+
+
 def _complete(kind, values):
     specs = {s.name: s for s in PARAMETERS[kind]}
     unknown = sorted(set(values) - set(specs))
     if unknown:
         raise ParameterError(f"{kind}: unknown parameter {unknown[0]!r}; known: {', '.join(specs)}")
+    for name, value in values.items():
+        t = specs[name].type
+        if not isinstance(value, _PYTHON_TYPES[t]) or (isinstance(value, bool) and t != "Boolean"):
+            raise ParameterError(f"{kind}: parameter {name} = {value!r} is not a{'n' if t == 'Integer' else ''} "
+                                 f"{t} value")
     return {**defaults(kind), **values}
 
 

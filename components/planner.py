@@ -18,7 +18,7 @@ constant speed (omega_d = 0), so a run longer than t_f stays defined.
 
 from bisect import bisect_right
 from dataclasses import dataclass
-from math import atan, atan2, cos, hypot, isfinite, radians, sin, sqrt
+from math import atan, atan2, cos, isfinite, radians, sin, sqrt
 
 import numpy as np
 from scipy.interpolate import CubicSpline

@@ -17,10 +17,16 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..components.errors import TriwheelError
+
 #: Where ``triwheel build`` and ``triwheel run`` put the FMUs unless told otherwise (relative to the cwd).
 DEFAULT_FMU_DIR = Path("build") / "fmus"
 _HERE = Path(__file__).resolve().parent
 _STAMP = "build-stamp.json"
+
+
+class BuildError(TriwheelError, RuntimeError):
+    """An FMU could not be built (the message names the FMU and the folder)."""
 
 
 @dataclass(frozen=True)
@@ -79,11 +85,15 @@ def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
     process, where a later FMU instance would otherwise pick them up.
     """
     out_dir = Path(out_dir).resolve()
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BuildError(f"FMU folder {str(out_dir)!r} cannot be created: {exc.strerror}") from None
     code = "import sys; from triwheel.fmus.build import _build_here; _build_here(sys.argv[1], sys.argv[2])"
     proc = subprocess.run([sys.executable, "-c", code, spec.model, str(out_dir)], capture_output=True, text=True)
     if proc.returncode != 0:
-        raise RuntimeError(f"building {spec.model}.fmu failed:\n{proc.stderr.strip()}")
+        last = (proc.stderr.strip().splitlines() or ["no message"])[-1]
+        raise BuildError(f"building {spec.model}.fmu in {out_dir} failed: {last}")
     return out_dir / f"{spec.model}.fmu"
 
 

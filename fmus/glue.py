@@ -154,7 +154,7 @@ class ComponentSlave(Fmi2Slave):
         except TriwheelError as exc:
             # fmi2Discard with the reason in the log: the instance stays valid (a raise would be
             # fmi2Fatal, after which pythonfmu's instance must not even be freed)
-            self.log(f"{self.instance_name}: {exc}", Fmi2Status.error)
+            self.log(str(exc), Fmi2Status.error)           # the message names the component
             return False
         self._fresh = False
         return True

@@ -84,7 +84,9 @@ def measure(t_end, repeat, fmu_dir, work, log=print) -> dict:
     overhead = [r["wall_time_s"] - sum(r["fmu_time_s"].values()) for r in runs["fmu_sampled"]]
     algorithm = [o - r["recorder_time_s"] for o, r in zip(overhead, runs["fmu_sampled"])]
     per_step = {}
-    fmu_med, inproc_med = runs["fmu_sampled"][len(runs["fmu_sampled"]) // 2], runs["in_process"][len(runs["in_process"]) // 2]
+    def median_run(rs):
+        return sorted(rs, key=lambda r: r["wall_time_s"])[len(rs) // 2]
+    fmu_med, inproc_med = median_run(runs["fmu_sampled"]), median_run(runs["in_process"])
     for comp, calls in fmu_med["do_step_calls"].items():
         fmu_us = 1e6 * fmu_med["fmu_time_s"][comp] / calls
         own_us = 1e6 * inproc_med["fmu_time_s"][comp] / inproc_med["do_step_calls"][comp]
@@ -132,7 +134,7 @@ def engines(t_end, repeat, fmu_dir, work, log=print) -> dict:
 
 def sweep_throughput(t_end, runs, work, log=print) -> dict:
     """Runs per second of one sweep of ``runs`` noise seeds on a warmed-up local cluster of 1 and 2 workers."""
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import LocalCluster
     from .sweep import run_sweep
     from .sweep_spec import parse_spec
     def spec(n, name):
@@ -140,8 +142,7 @@ def sweep_throughput(t_end, runs, work, log=print) -> dict:
                            "axes": {"KinematicCompensator.seed": {"range": {"start": 1, "stop": n}}}})
     out = {}
     for workers in (1, 2):
-        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
-                Client(cluster) as client:
+        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
             # warm up: every worker imports triwheel and unpacks the FMUs before the clock starts
             run_sweep(spec(workers, "warmup"), Path(work) / f"warmup{workers}", scheduler=cluster.scheduler_address,
                       plots=False)

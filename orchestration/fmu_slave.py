@@ -124,6 +124,8 @@ class FmuSlave:
         self.parameters = dict(parameters)
         self.messages = []
         self._fatal = False
+        self._alive = False
+        self._in_init = False
         for pname, value in self.parameters.items():
             var = self.variables.get(pname)
             if var is None or var.causality != "parameter":
@@ -139,9 +141,17 @@ class FmuSlave:
         self._callbacks.freeMemory = defaultCallbacks.freeMemory
         self._callbacks.componentEnvironment = ctypes.c_void_p(self._route)
         addLoggerProxy(ctypes.byref(self._callbacks))
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzipdir,
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        self._guard("fmi2Instantiate", lambda: self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True), 0.0)
+        try:
+            self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzipdir,
+                                 modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+            self._guard("fmi2Instantiate",
+                        lambda: self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True), 0.0)
+        except SimulationError:
+            self._discard()
+            raise
+        except Exception as exc:  # noqa: BLE001 - fmpy raises plain Exception (no binary, failed instantiate)
+            self._discard()
+            raise BadSystemError(f"component {name}: {self.path.name} cannot be loaded: {exc}") from None
         self._alive = True
         self._guard("set parameters", self._apply_parameters, 0.0)
         self._in_vr = self._out_vr = None
@@ -170,7 +180,7 @@ class FmuSlave:
             vr = [var.valueReference]
             if var.type == "Real":
                 self.fmu.setReal(vr, [float(value)])
-            elif var.type == "Integer":
+            elif var.type in ("Integer", "Enumeration"):
                 self.fmu.setInteger(vr, [int(value)])
             elif var.type == "Boolean":
                 self.fmu.setBoolean(vr, [bool(value)])
@@ -183,7 +193,7 @@ class FmuSlave:
         for v in self.md.modelVariables:
             if v.causality != "parameter":
                 continue
-            getter = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger,
+            getter = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger, "Enumeration": self.fmu.getInteger,
                       "Boolean": self.fmu.getBoolean, "String": self.fmu.getString}[v.type]
             value = getter([v.valueReference])[0]
             out[v.name] = value.decode() if isinstance(value, bytes) else value
@@ -254,6 +264,11 @@ class FmuSlave:
         finally:
             _ROUTES.pop(self._route, None)
             shutil.rmtree(self._unzipdir, ignore_errors=True)
+
+    def _discard(self):
+        """Forget an instance that never came to life: its log route and extracted folder."""
+        _ROUTES.pop(self._route, None)
+        shutil.rmtree(self._unzipdir, ignore_errors=True)
 
     def _free(self):
         """Free the instance, then release pythonfmu's interpreter handle while it is still valid.

@@ -21,6 +21,7 @@ The master knows only names and numbers: any slave with the interface of
 :class:`~triwheel.orchestration.inprocess.InProcessSlave` runs.
 """
 
+import itertools
 import math
 from math import isfinite
 from dataclasses import dataclass
@@ -152,12 +153,18 @@ class Master:
         """
         h = self.system.base_step
         t0 = self.system.start_time
+        if not isfinite(t_end) or not t_end > t0:
+            raise BadSystemError(f"stop time {t_end!r} s must be finite and after the start time {t0!r} s")
         K = round((t_end - t0) / h)
         if K < 1 or abs(K * h - (t_end - t0)) > 1e-9 * max(1.0, abs(t_end)):
             raise BadSystemError(f"stop time {t_end!r} s is not a positive whole number of base steps "
                                  f"{h!r} s after the start time {t0!r} s")
+        for i, n in enumerate(self.factors):
+            if K % n:
+                raise BadSystemError(f"stop time {t_end!r} s is not a whole number of steps of component "
+                                     f"{self.names[i]} (step {n * h!r} s)")
         record = math.gcd(*[o.every for o in observers]) if observers else None
-        comm = self.communication_factors(record, K)
+        comm = [math.gcd(c, K) for c in self.communication_factors(record, K)]   # no step past t_end
         self.comm = comm
         wall0 = perf_counter()
         n = len(self.slaves)
@@ -178,8 +185,10 @@ class Master:
                 self._feed(i, 0, t0, comm)
                 self._stale[i] = True
             stride = math.gcd(*comm, *([record] if record else []))    # no tick in between has work
-            ticks = list(range(0, K, stride)) + [K]
-            for k in ticks:
+            # each slave's outputs as of its last communication point: what a row at t_k shows
+            # (a slave that has stepped past t_k has no value for t_k to give)
+            snap = list(self.values)
+            for k in itertools.chain(range(0, K, stride), (K,)):
                 t = t0 + k * h
                 due = [i for i in range(n) if k % comm[i] == 0]
                 if not sampled:                              # jacobi: everyone reads end-of-step values
@@ -191,11 +200,13 @@ class Master:
                     self._feed(i, k, t, comm)
                     if restale[i]:
                         self._stale[i] = True
-                if record is not None and k % record == 0:
-                    vals = [self._value(i, t) for i in range(n)]
-                    for obs in observers:
-                        if k % obs.every == 0:
-                            obs.observe(k, t, vals)
+                if record is not None:
+                    for i in due:
+                        snap[i] = self._value(i, t)
+                    if k % record == 0 or k == K:
+                        for obs in observers:
+                            if k % obs.every == 0 or k == K:
+                                obs.observe(k, t, list(snap))
                 if k == K:
                     break
                 for i in due:
@@ -212,5 +223,12 @@ class Master:
         return self.stats
 
     def terminate(self) -> None:
+        """Terminate and free every slave; the first failure is raised after all were tried."""
+        first = None
         for i, slave in enumerate(self.slaves):
-            self._call(i, "terminate", self.system.start_time, slave.terminate)
+            try:
+                self._call(i, "terminate", self.system.start_time, slave.terminate)
+            except SimulationError as exc:
+                first = first or exc
+        if first is not None:
+            raise first

@@ -6,6 +6,7 @@ goes, and summary.json is written whether the run succeeds or fails.
 
 import json
 import sys
+from math import isfinite
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,18 +36,24 @@ class RunResult:
 
 
 def _ticks(value, base, what):
+    if not isfinite(value) or not value > 0:
+        raise BadUsageError(f"{what} = {value!r} s must be a positive finite number")
     n = round(value / base)
     if n < 1 or abs(n * base - value) > 1e-9 * value:
         raise BadUsageError(f"{what} = {value!r} s must be a positive whole multiple of the base step {base!r} s")
     return n
 
 
-def make_slaves(system, in_process: bool, fmu_dir=None) -> dict:
-    """One slave per component: in-process components or FMUs (``fmu_slave``)."""
-    if in_process:
-        return {c.name: InProcessSlave(c.name, c.kind, c.parameters) for c in system.components}
-    from .fmu_slave import FmuSlave
-    return {c.name: FmuSlave.from_component(c, system, fmu_dir) for c in system.components}
+def make_slaves(system, in_process: bool, fmu_dir=None, into=None) -> dict:
+    """One slave per component: in-process components or FMUs (``fmu_slave``), added to ``into``
+    one by one (so a caller can free those made before a failure)."""
+    slaves = {} if into is None else into
+    if not in_process:
+        from .fmu_slave import FmuSlave
+    for c in system.components:
+        slaves[c.name] = (InProcessSlave(c.name, c.kind, c.parameters) if in_process
+                          else FmuSlave.from_component(c, system, fmu_dir))
+    return slaves
 
 
 def prevalidate(system) -> None:
@@ -94,8 +101,8 @@ def run_system(system, out_dir, *, t_end=None, coupling="sampled", in_process=Fa
     parameters.json and the system that ran (SystemStructure.ssd, with every override as a parameter
     binding) to ``out_dir``."""
     t_end = system.stop_time if t_end is None else t_end
-    if t_end is None or not t_end > system.start_time:
-        raise BadUsageError(f"--t-end = {t_end!r} s must be > the start time {system.start_time!r} s")
+    if t_end is None or not isfinite(t_end) or not t_end > system.start_time:
+        raise BadUsageError(f"--t-end = {t_end!r} s must be finite and > the start time {system.start_time!r} s")
     every = _ticks(record_interval, system.base_step, "record interval")
     out_dir = Path(out_dir)
     try:
@@ -106,8 +113,14 @@ def run_system(system, out_dir, *, t_end=None, coupling="sampled", in_process=Fa
     except OSError as exc:
         raise BadUsageError(f"output directory {str(out_dir)!r} cannot be written: {exc.strerror}") from None
     prevalidate(system)
-    slaves = make_slaves(system, in_process, fmu_dir)
-    master = Master(system, slaves, coupling, coalesce)
+    slaves = {}
+    try:
+        make_slaves(system, in_process, fmu_dir, into=slaves)
+        master = Master(system, slaves, coupling, coalesce)
+    except BaseException:
+        for slave in slaves.values():          # free what was instantiated before the failure
+            slave.terminate()
+        raise
     params = parameter_values(system, slaves)
     (out_dir / "parameters.json").write_text(json.dumps(params, indent=2, sort_keys=True) + "\n")
     write_ssd(system, out_dir / SSD_NAME)

@@ -13,6 +13,8 @@ Written with the standard library: pyssp-standard writes SSD but not annotations
 and the subset needed here is small.
 """
 
+import atexit
+import shutil
 import tempfile
 import zipfile
 from pathlib import Path, PurePosixPath
@@ -62,6 +64,7 @@ def _load_ssd_bytes(path: Path):
                 if p.is_absolute() or ".." in p.parts:
                     raise BadSystemError(f"{path}: entry {name!r} escapes the archive; refusing to extract")
             folder = Path(tempfile.mkdtemp(prefix="triwheel_ssp_"))
+            atexit.register(shutil.rmtree, folder, True)
             zf.extractall(folder)       # the FMUs it carries, under resources/
         return (folder / SSD_NAME).read_bytes(), folder, path
     return path.read_bytes(), path.parent, None
@@ -120,7 +123,7 @@ def read_system(path) -> tuple:
     """Read an SSP system: returns (System, connector declarations {component: {name: (kind, type)}})."""
     path = Path(path)
     origin = str(path)
-    data, base, _archive = _load_ssd_bytes(path)
+    data, base, _ = _load_ssd_bytes(path)
     try:
         root = ET.fromstring(data)
     except ET.ParseError as exc:

@@ -33,13 +33,21 @@ def validate_system(system, connectors: dict, fmu_dir=None, check_fmus=True) -> 
             v = variables.get(pname)
             if v is None or v.causality != "parameter":
                 errors.append(f"{where}: parameter binding {pname!r}: {path.name} has no such parameter")
-            elif {"Real": (float, int), "Integer": (int,), "Boolean": (bool,), "String": (str,)}[v.type] and \
-                    not isinstance(value, {"Real": (float, int), "Integer": (int,), "Boolean": (bool,),
-                                           "String": (str,)}[v.type]) or (v.type != "Boolean" and isinstance(value, bool)):
+            elif not _fits(value, v.type):
                 errors.append(f"{where}: parameter {pname!r} = {value!r} is not of the FMU's type {v.type}")
         for v in md.modelVariables:
             if v.causality == "input" and (comp.name, v.name) not in connected:
                 warnings.append(f"{where}: input {v.name!r} is not connected (it keeps its start value)")
     if errors:
-        raise BadSystemError(f"{system.origin}: {len(errors)} problem(s):\n  " + "\n  ".join(errors))
+        raise BadSystemError(f"{system.origin}: {len(errors)} problem(s): " + "; ".join(errors))
     return warnings
+
+
+_PYTHON_TYPES = {"Real": (float, int), "Integer": (int,), "Enumeration": (int,), "Boolean": (bool,), "String": (str,)}
+
+
+def _fits(value, fmi_type) -> bool:
+    """A bound parameter value matches the FMU variable's type (a bool is not a number here)."""
+    if isinstance(value, bool) and fmi_type != "Boolean":
+        return False
+    return isinstance(value, _PYTHON_TYPES.get(fmi_type, (object,)))

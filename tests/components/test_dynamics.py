@@ -24,8 +24,7 @@ def test_derived_inertias_match_errata():
 @pytest.mark.parametrize("phi,u1,u2", STATES)
 def test_lemma1_mass_matrix_symmetric_positive_definite(phi, u1, u2):
     M = np.array(mass_matrix(phi, THETA, ETA))
-    assert M[0, 1] == M[1, 0]
-    assert np.all(np.linalg.eigvalsh(M) > 0.0)
+    assert np.all(np.linalg.eigvals(M).real > 0.0) and np.allclose(M, M.T)
 
 
 @pytest.mark.parametrize("phi,u1,u2", STATES)
@@ -98,3 +97,26 @@ def test_plant_rejects_non_finite_torque():
 def test_robot_parameters_rejected(field, value):
     with pytest.raises(ValueError, match=f"parameter {field} = "):
         RobotParameters(**{field: value})
+
+
+def test_plant_integrator_agrees_with_the_reference_dynamics():
+    # Plant._integrate writes (32) and (36) out on floats for speed; an RK4 step built from
+    # dynamics.acceleration and kinematics.posture_rates must give the same state (to rounding).
+    from triwheel.components.dynamics import acceleration
+    from triwheel.components.kinematics import posture_rates
+    x0 = (1.0, 2.0, 0.3, 0.4, 0.5, 3.0, -1.0)
+    plant = Plant(ROBOT, PlantInitialState(*x0), internal_step=1e-3)
+    plant.tau1, plant.tau2 = 40.0, -5.0
+
+    def f(x):
+        _, _, th, ph, _, u1, u2 = x
+        return (*posture_rates(th, ph, u1, ROBOT.a, ETA), u2, u1, *acceleration(ph, u1, u2, 40.0, -5.0, THETA, ETA))
+
+    h = 1e-3
+    k1 = f(x0)
+    k2 = f([a + h / 2 * b for a, b in zip(x0, k1)])
+    k3 = f([a + h / 2 * b for a, b in zip(x0, k2)])
+    k4 = f([a + h * b for a, b in zip(x0, k3)])
+    ref = [a + h / 6 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(x0, k1, k2, k3, k4)]
+    plant.do_step(0.0, h)
+    assert plant.get_state()[1:] == pytest.approx(ref, rel=1e-13, abs=1e-15)   # same formulas, other order

@@ -8,7 +8,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 from triwheel.components import DynamicController, KinematicCompensator, Plant
-from triwheel.components.configure import BUILDERS, PARAMETERS
+from triwheel.components.configure import PARAMETERS
 from triwheel.fmus.build import FMUS, build_all
 from triwheel.orchestration import Master, section_v_system
 from triwheel.orchestration.inprocess import InProcessSlave
@@ -159,7 +159,6 @@ def test_two_instances_stay_independent(fmu_dir):
     ("KinematicCompensator", "rule_file", "/nonexistent/rules.toml"),
 ])
 def test_invalid_parameter_fails_initialization_with_its_name(fmu_dir, model, parameter, value):
-    messages = []
     fmu = Driven(fmu_dir / f"{model}.fmu", parameters={parameter: value}, init=False)
     fmu.fmu.setupExperiment(startTime=0.0)
     fmu.fmu.enterInitializationMode()

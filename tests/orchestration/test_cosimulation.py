@@ -1,7 +1,6 @@
 """The FMUs co-simulated by the master: equal to the in-process loop; jacobi coupling; system files."""
 
 import json
-import shutil
 import zipfile
 
 import pytest

@@ -59,22 +59,23 @@ def test_step_and_transfer_ticks_at_factors_1_2_3_10(coupling):
     system = _system([("A", 1), ("B", 2), ("C", 3), ("D", 10)],
                      [("A", "y", "B", "u"), ("B", "y", "C", "u"), ("C", "y", "D", "u"), ("D", "y", "A", "u")])
     slaves = {n: Clock(n) for n in "ABCD"}
-    stats = Master(system, slaves, coupling, coalesce=False).run(12 * H)
-    # steps at every multiple of the factor below tick 12
-    assert _ticks(slaves["A"].steps) == list(range(12))
-    assert _ticks(slaves["B"].steps) == [0, 2, 4, 6, 8, 10]
-    assert _ticks(slaves["C"].steps) == [0, 3, 6, 9]
-    assert _ticks(slaves["D"].steps) == [0, 10]
-    assert stats.steps == {"A": 12, "B": 6, "C": 4, "D": 2}
-    # what each input holds at each of its communication points (init first, then ticks 0..12)
+    stats = Master(system, slaves, coupling, coalesce=False).run(30 * H)
+    # steps at every multiple of the factor below tick 30
+    assert _ticks(slaves["A"].steps) == list(range(30))
+    assert _ticks(slaves["B"].steps) == list(range(0, 30, 2))
+    assert _ticks(slaves["C"].steps) == [0, 3, 6, 9, 12, 15, 18, 21, 24, 27]
+    assert _ticks(slaves["D"].steps) == [0, 10, 20]
+    assert stats.steps == {"A": 30, "B": 15, "C": 10, "D": 3}
+    # what each input holds at each of its communication points (init first, then ticks 0..30)
     # B <- A (common points: every even tick): A's time at that tick
-    assert [(round(t / H), round(u / H)) for t, u in slaves["B"].seen[1:]] == [(k, k) for k in range(0, 13, 2)]
-    # C <- B (common points 0, 6, 12): held in between
-    assert [(round(t / H), round(u / H)) for t, u in slaves["C"].seen[1:]] == [(0, 0), (3, 0), (6, 6), (9, 6), (12, 12)]
-    # D <- C (common points 0 and 30): at tick 10 D still holds C's value of tick 0
-    assert [(round(t / H), round(u / H)) for t, u in slaves["D"].seen[1:]] == [(0, 0), (10, 0)]
-    # A <- D (common points 0 and 10)
-    assert [round(u / H) for _, u in slaves["A"].seen[1:]] == [0] * 10 + [10] * 3
+    assert [(round(t / H), round(u / H)) for t, u in slaves["B"].seen[1:]] == [(k, k) for k in range(0, 31, 2)]
+    # C <- B (common points every 6 ticks): held in between
+    assert [(round(t / H), round(u / H)) for t, u in slaves["C"].seen[1:]] == [
+        (0, 0), (3, 0), (6, 6), (9, 6), (12, 12), (15, 12), (18, 18), (21, 18), (24, 24), (27, 24), (30, 30)]
+    # D <- C (common points 0 and 30): at ticks 10 and 20 D still holds C's value of tick 0
+    assert [(round(t / H), round(u / H)) for t, u in slaves["D"].seen[1:]] == [(0, 0), (10, 0), (20, 0), (30, 30)]
+    # A <- D (common points every 10 ticks)
+    assert [round(u / H) for _, u in slaves["A"].seen[1:]] == [0] * 10 + [10] * 10 + [20] * 10 + [30]
 
 
 def test_sampled_has_no_delay_through_a_feedthrough_slave_jacobi_has_one_step():
@@ -84,19 +85,19 @@ def test_sampled_has_no_delay_through_a_feedthrough_slave_jacobi_has_one_step():
     for coupling in ("sampled", "jacobi"):
         system = _system([("Src", 10), ("F", 10), ("Sink", 1)], conns)
         slaves = {"Src": Clock("Src"), "F": Clock("F", feedthrough=True), "Sink": Clock("Sink")}
-        Master(system, slaves, coupling, coalesce=False).run(25 * H)
+        Master(system, slaves, coupling, coalesce=False).run(30 * H)
         seen[coupling] = [round(u / H) for _, u in slaves["Sink"].seen[1:]]
     # sampled: at tick 10 F passes Src's value of tick 10 on at once
-    assert seen["sampled"] == [0] * 10 + [10] * 10 + [20] * 6
+    assert seen["sampled"] == [0] * 10 + [10] * 10 + [20] * 10 + [30]
     # jacobi: the sink gets what F published at the end of its previous step (its input of 10 ticks before)
-    assert seen["jacobi"] == [0] * 10 + [0] * 10 + [10] * 6
+    assert seen["jacobi"] == [0] * 10 + [0] * 10 + [10] * 10 + [20]
 
 
 def test_sampled_order_is_the_system_order():
     # the same loop with the sink listed first: it reads F's end-of-step value, like jacobi
     system = _system([("Sink", 1), ("Src", 10), ("F", 10)], [("Src", "y", "F", "u"), ("F", "y", "Sink", "u")])
     slaves = {"Src": Clock("Src"), "F": Clock("F", feedthrough=True), "Sink": Clock("Sink")}
-    Master(system, slaves, "sampled", coalesce=False).run(25 * H)
+    Master(system, slaves, "sampled", coalesce=False).run(30 * H)
     assert [round(u / H) for _, u in slaves["Sink"].seen[1:]][10:21] == [0] * 10 + [10]
 
 
@@ -162,3 +163,30 @@ def test_slaves_that_do_not_declare_step_invariance_are_never_merged():
     master = Master(system, slaves)
     stats = master.run(20 * H)
     assert master.comm == [1, 10] and stats.do_step_calls == {"A": 20, "B": 2}
+
+
+def test_stop_time_must_be_whole_steps_of_every_component():
+    system = _system([("A", 1), ("D", 10)], [("A", "y", "D", "u")])
+    with pytest.raises(BadSystemError, match=r"stop time 6.0 s is not a whole number of steps of component D"):
+        Master(system, {"A": Clock("A"), "D": Clock("D")}).run(12 * H)
+
+
+class Recorder:
+    every = 2
+
+    def __init__(self):
+        self.rows = []
+
+    def observe(self, k, t, values):
+        self.rows.append((k, [v[0] for v in values]))
+
+
+@pytest.mark.parametrize("coalesce", [False, True])
+def test_rows_show_each_slave_as_of_its_last_communication_point(coalesce):
+    # B steps every 3 ticks, rows every 2: a row never shows B's time beyond the row's time
+    system = _system([("A", 1), ("B", 3)], [("A", "y", "B", "u")])
+    rec = Recorder()
+    Master(system, {"A": Clock("A"), "B": Clock("B")}, coalesce=coalesce).run(12 * H)
+    Master(system, {"A": Clock("A"), "B": Clock("B")}, coalesce=coalesce).run(12 * H, [rec])
+    assert [(k, round(a / H), round(b / H)) for k, (a, b) in rec.rows] == [
+        (0, 0, 0), (2, 2, 0), (4, 4, 3), (6, 6, 6), (8, 8, 6), (10, 10, 9), (12, 12, 12)]

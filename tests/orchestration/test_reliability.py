@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from triwheel.orchestration import Component, Connection, System, run_system, section_v_system
+from triwheel.orchestration import Component, Connection, System, run_system
 from triwheel.orchestration.cli import main
 from triwheel.orchestration.ssp import write_ssd
 
