@@ -82,6 +82,8 @@ def _typed_system(system: System, variables: dict) -> System:
                 raise BadSystemError(f"{system.origin}: component {c.name}: its FMU has no parameter {name!r}")
             if vtype == "Real" and isinstance(value, bool):
                 raise BadSystemError(f"{system.origin}: {c.name}.{name} = {value!r}: expected a Real")
+            if isinstance(value, str) and vtype in ("Real", "Integer", "Boolean"):
+                value = parse_value(value, vtype, f"{system.origin}: {c.name}.{name}")   # "false" is False
             params[name] = _CAST.get(vtype, lambda v: v)(value)
         comps.append(Component(c.name, c.source, c.kind, c.step_size, params))
     return System(system.name, tuple(comps), system.connections, system.base_step, system.start_time,

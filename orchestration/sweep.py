@@ -113,6 +113,10 @@ def execute_run(task: dict, bundle: dict) -> dict:
     """
     with _RUN_LOCK:
         fmu_dir = materialize(bundle)
+        from dataclasses import replace
+        system = task["system"]     # sources are bare file names: point them into this worker's folder
+        task = {**task, "system": replace(system, components=tuple(
+            replace(c, source=str(fmu_dir / Path(c.source).name)) for c in system.components))}
         tmp = Path(tempfile.mkdtemp(prefix=f"triwheel-run{task['index']}-", dir=_scratch()))
         try:
             try:

@@ -486,6 +486,9 @@ def parse_spec(doc: dict, path=Path("<spec>")) -> SweepSpec:
     t_end = _typed(sweep["t_end"], "Real", f"{w}: sweep.t_end") if "t_end" in sweep else system.stop_time
     if t_end is None or not t_end > system.start_time:
         _fail(f"{w}: sweep.t_end", f"{t_end!r} must be > the start time {system.start_time!r} s")
+    ticks = round((t_end - system.start_time) / system.base_step)
+    if abs(ticks * system.base_step - (t_end - system.start_time)) > STEP_RATIO_TOLERANCE * max(1.0, t_end):
+        _fail(f"{w}: sweep.t_end", f"{t_end!r} s is not a whole number of base steps {system.base_step!r} s")
     coupling = sweep.get("coupling", "sampled")
     if coupling not in COUPLINGS:
         _fail(f"{w}: sweep.coupling", f"{coupling!r} is not one of {', '.join(COUPLINGS)}")
