@@ -190,3 +190,29 @@ def test_non_finite_input_makes_dostep_fail_with_a_message(fmu_dir, value):
     with pytest.raises(SimulationError, match=rf"Plant: fmi2DoStep failed at t = 0 s: .*input tau1 = {value!r}"):
         slave.do_step(0.0, 1e-3)
     slave.terminate()
+
+
+@pytest.mark.parametrize("model,inputs,step", [
+    ("Plant", {"tau1": 40.0, "tau2": -2.0}, 1e-3),
+    ("KinematicCompensator", {"x_r": 9.0, "y_r": 1.0, "theta": 0.2}, 0.1),
+    ("DynamicController", {"u_c1": 4.0, "y_c2": 0.3, "u1": 3.5, "phi": 0.1}, 0.01),
+])
+def test_state_restores_inputs_and_internal_state(fmu_dir, model, inputs, step):
+    # inputs are set once, before the save: after a restore they must come back with the state
+    fmu = Driven(fmu_dir / f"{model}.fmu", parameters={"noise": True, "seed": 3} if model == "KinematicCompensator"
+                 else None)
+    outs = list(CLASSES[model].outputs)
+    fmu.set_many(list(inputs), list(inputs.values()))
+    for k in range(5):
+        fmu.fmu.doStep(k * step, step)
+    saved = fmu.fmu.getFMUstate()
+    for k in range(5, 12):
+        fmu.fmu.doStep(k * step, step)
+    first = fmu.get(outs)
+    fmu.set_many(list(inputs), [0.0] * len(inputs))        # disturb the inputs, then restore
+    fmu.fmu.setFMUstate(saved)
+    for k in range(5, 12):
+        fmu.fmu.doStep(k * step, step)
+    assert fmu.get(outs) == first
+    fmu.fmu.freeFMUstate(saved)
+    fmu.close()
