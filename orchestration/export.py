@@ -35,7 +35,7 @@ from .errors import BadSystemError, BadUsageError
 from .fmu_slave import describe, resolve_fmu
 from .hostenv import env_lines, host_environment
 from .scenario import section_v_path
-from .ssp import connected_connectors, read_system, write_ssp
+from .ssp import connected_connectors, read_system, type_of, value_text, write_ssp
 from .system import Component, System
 from .values import parse_assignment, parse_value
 
@@ -110,12 +110,6 @@ def _connectors(system: System, variables: dict, declared: dict | None) -> dict:
     return out
 
 
-def _text(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    return repr(value) if isinstance(value, float) else str(value)
-
-
 def osp_system_structure(system: System, sources: dict, variables: dict | None = None) -> bytes:
     """``OspSystemStructure.xml`` bytes (libcosim's format) for ``system``; ``sources``: {component: path}."""
     ET.register_namespace("", OSP_NS)
@@ -137,10 +131,8 @@ def osp_system_structure(system: System, sources: dict, variables: dict | None =
         if c.parameters:
             values = sub(sim, "InitialValues")
             for name, value in c.parameters.items():
-                vtype = (variables or {}).get(c.name, {}).get(name, (None, None))[1] or \
-                    ("Boolean" if isinstance(value, bool) else "Integer" if isinstance(value, int)
-                     else "Real" if isinstance(value, float) else "String")
-                sub(sub(values, "InitialValue", variable=name), vtype, value=_text(value))
+                vtype = (variables or {}).get(c.name, {}).get(name, (None, None))[1] or type_of(value)
+                sub(sub(values, "InitialValue", variable=name), vtype, value=value_text(value))
     conns = sub(root, "Connections")
     for conn in system.connections:
         vc = sub(conns, "VariableConnection")

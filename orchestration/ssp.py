@@ -238,7 +238,8 @@ def check_structure(system: System, connectors: dict) -> None:
 
 # -- writing ---------------------------------------------------------------------
 
-def _type_of(value) -> str:
+def type_of(value) -> str:
+    """The SSP/FMI type name of a Python parameter value."""
     if isinstance(value, bool):
         return "Boolean"
     if isinstance(value, int):
@@ -248,7 +249,8 @@ def _type_of(value) -> str:
     return "String"
 
 
-def _text(value) -> str:
+def value_text(value) -> str:
+    """A parameter value as SSP attribute text (repr for floats: exact round trip)."""
     if isinstance(value, bool):
         return "true" if value else "false"
     return repr(value) if isinstance(value, float) else str(value)
@@ -275,7 +277,7 @@ def system_to_xml(system: System, connectors: dict, sources: dict | None = None,
                              "ssd:ParameterValues"), "ssv:ParameterSet", version="1.0", name=parameter_set_name)
             params = _sub(pset, "ssv:Parameters")
             for pname, value in c.parameters.items():
-                _sub(_sub(params, "ssv:Parameter", name=pname), f"ssv:{_type_of(value)}", value=_text(value))
+                _sub(_sub(params, "ssv:Parameter", name=pname), f"ssv:{type_of(value)}", value=value_text(value))
         ann = _sub(_sub(comp, "ssd:Annotations"), "ssc:Annotation", type=OSP_ANNOTATION)
         _sub(ann, "osp:StepSizeHint", value=repr(c.step_size))
     links = _sub(sysel, "ssd:Connections")

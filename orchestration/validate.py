@@ -4,6 +4,7 @@ from fmpy.validation import validate_fmu
 
 from .errors import BadSystemError
 from .fmu_slave import describe, resolve_fmu
+from .values import fits_type
 
 
 def validate_system(system, connectors: dict, fmu_dir=None, check_fmus=True) -> list:
@@ -33,7 +34,7 @@ def validate_system(system, connectors: dict, fmu_dir=None, check_fmus=True) -> 
             v = variables.get(pname)
             if v is None or v.causality != "parameter":
                 errors.append(f"{where}: parameter binding {pname!r}: {path.name} has no such parameter")
-            elif not _fits(value, v.type):
+            elif not fits_type(value, v.type):
                 errors.append(f"{where}: parameter {pname!r} = {value!r} is not of the FMU's type {v.type}")
         for v in md.modelVariables:
             if v.causality == "input" and (comp.name, v.name) not in connected:
@@ -42,12 +43,3 @@ def validate_system(system, connectors: dict, fmu_dir=None, check_fmus=True) -> 
         raise BadSystemError(f"{system.origin}: {len(errors)} problem(s): " + "; ".join(errors))
     return warnings
 
-
-_PYTHON_TYPES = {"Real": (float, int), "Integer": (int,), "Enumeration": (int,), "Boolean": (bool,), "String": (str,)}
-
-
-def _fits(value, fmi_type) -> bool:
-    """A bound parameter value matches the FMU variable's type (a bool is not a number here)."""
-    if isinstance(value, bool) and fmi_type != "Boolean":
-        return False
-    return isinstance(value, _PYTHON_TYPES.get(fmi_type, (object,)))

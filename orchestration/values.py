@@ -27,6 +27,16 @@ def parse_value(text: str, type_name: str, where: str):
     return value
 
 
+_PYTHON_TYPES = {"Real": (float, int), "Integer": (int,), "Enumeration": (int,), "Boolean": (bool,), "String": (str,)}
+
+
+def fits_type(value, type_name: str) -> bool:
+    """A Python value is acceptable for an FMI variable of ``type_name`` (a bool is not a number here)."""
+    if isinstance(value, bool) and type_name != "Boolean":
+        return False
+    return isinstance(value, _PYTHON_TYPES.get(type_name, (object,)))
+
+
 def parse_assignment(text: str) -> tuple:
     """``component.parameter=value`` as (component, parameter, value text)."""
     name, sep, value = text.partition("=")
