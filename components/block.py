@@ -9,6 +9,7 @@ the state from t to t + h with the inputs held. ``get_state()`` /
 """
 
 from math import isfinite
+from operator import attrgetter
 
 from .errors import InputError, require_positive
 
@@ -46,3 +47,22 @@ def check_finite(owner: str, names, values) -> None:
     for name, value in zip(names, values):
         if not isfinite(value):
             raise InputError(f"{owner}: input {name} = {value!r} is not finite")
+
+
+def attribute_reader(names):
+    """A function returning ``[getattr(block, n) for n in names]``, the loop done in C (``attrgetter``).
+
+    The master and the FMU glue read outputs this way at every step, so both pay the same.
+    """
+    if not names:
+        return lambda block: []
+    if len(names) == 1:
+        one = attrgetter(names[0])
+        return lambda block: [one(block)]
+    many = attrgetter(*names)
+    return lambda block: list(many(block))
+
+
+def write_attributes(block, names, values) -> None:
+    """Set the plain attributes ``names`` of ``block`` to ``values`` (inputs are plain attributes)."""
+    vars(block).update(zip(names, values))

@@ -18,6 +18,7 @@ from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Inte
 from pythonfmu.enums import Fmi2Initial, Fmi2Status, Fmi2Variability
 
 from ..components import DynamicController, KinematicCompensator, Plant
+from ..components.block import attribute_reader, write_attributes
 from ..components.configure import BUILDERS, PARAMETERS, SIGNALS
 from ..components.errors import TriwheelError
 from ..components.fuzzy import DEFAULT_RULE_FILE
@@ -59,7 +60,7 @@ class ComponentSlave(Fmi2Slave):
         for name in cls.inputs:
             unit, text = signals[name]
             self.register_variable(Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
-                                        description=f"{text} [{unit}]", getter=lambda n=name: self._inputs[n],
+                                        description=f"{text} [{unit}]", getter=lambda n=name: self._input_values()[n],
                                         setter=lambda v, n=name: self._set_input(n, v)))
         for name in cls.outputs:
             unit, text = signals[name]
@@ -69,6 +70,7 @@ class ComponentSlave(Fmi2Slave):
         by_name = {v.name: vr for vr, v in self.vars.items()}
         self._output_vr = {by_name[n]: n for n in cls.outputs}
         self._input_vr = {by_name[n]: n for n in cls.inputs}
+        self._readers, self._writers = {}, {}       # value-reference lists seen -> attribute names
 
     # -- values ----------------------------------------------------------------
     def _set_parameter(self, name, value):
@@ -76,12 +78,18 @@ class ComponentSlave(Fmi2Slave):
         if self._initialized:                  # a tunable parameter changed during the run
             self._retune()
         else:
-            self._component = None             # rebuilt from the new values when next needed
+            self._drop_component()             # rebuilt from the new values when next needed
 
     def _retune(self):
         state = self._component.get_state()
-        self._component = None
+        self._drop_component()
         self._ensure_component().set_state(state)
+
+    def _drop_component(self):
+        """Forget the component (rebuilt from the parameters when next needed); its inputs stay here."""
+        if self._component is not None:
+            self._inputs = self._input_values()
+            self._component = None
         self._fresh = False
 
     def _builder_kwargs(self):
@@ -93,18 +101,28 @@ class ComponentSlave(Fmi2Slave):
         own = Path(self.resources or ".") / package / "components" / "data" / DEFAULT_RULE_FILE
         return {"resource_dir": self.resources, "default_rule_file": str(own) if own.is_file() else None}
 
+    def _input_values(self) -> dict:
+        """The inputs: held here until the component exists, then by the component alone."""
+        comp = self._component
+        return dict(self._inputs) if comp is None else {n: getattr(comp, n) for n in self._inputs}
+
     def _set_input(self, name, value):
-        self._inputs[name] = value
-        if self._component is not None:
-            setattr(self._component, name, value)
+        self._set_inputs((name,), (value,))
+
+    def _set_inputs(self, names, values):
+        comp = self._component
+        if comp is None:
+            self._inputs.update(zip(names, values))
+        else:
+            write_attributes(comp, names, values)
         self._fresh = False
 
     def _ensure_component(self):
         if self._component is None:
             comp = self._component = BUILDERS[self.kind](dict(self._params), **self._builder_kwargs())
+            self._component_vars = vars(comp)          # inputs are plain attributes (components.block)
             comp.clock.t0 = self._start_time
-            for key, value in self._inputs.items():
-                setattr(comp, key, value)
+            write_attributes(comp, tuple(self._inputs), tuple(self._inputs.values()))
             self._fresh = False
         return self._component
 
@@ -115,28 +133,39 @@ class ComponentSlave(Fmi2Slave):
             self._fresh = True
         return getattr(comp, name)
 
-    # -- fast paths for the calls a master makes at every step (same results as the generic ones) --
+    # -- fast paths for the calls a master makes at every step (same results as the generic ones):
+    # pythonfmu calls these from C for every fmi2GetReal / fmi2SetReal, so each line counts
     def get_real(self, vrs):
-        names = self._output_vr
-        if all(vr in names for vr in vrs):
-            comp = self._ensure_component()
-            if not self._fresh:
-                comp.evaluate()
-                self._fresh = True
-            return [getattr(comp, names[vr]) for vr in vrs]
-        return super().get_real(vrs)
+        read = self._readers.get(tuple(vrs))
+        comp = self._component
+        if read is None or comp is None:
+            return self._get_real_first(vrs)
+        if not self._fresh:
+            comp.evaluate()
+            self._fresh = True
+        return read(comp)
+
+    def _get_real_first(self, vrs):
+        key = tuple(vrs)
+        if not all(vr in self._output_vr for vr in key):
+            return super().get_real(vrs)
+        self._readers[key] = attribute_reader(tuple(self._output_vr[vr] for vr in key))
+        self._ensure_component()
+        return self.get_real(vrs)
 
     def set_real(self, vrs, values):
-        names = self._input_vr
-        if all(vr in names for vr in vrs):
-            comp, inputs = self._component, self._inputs
-            for vr, value in zip(vrs, values):
-                inputs[names[vr]] = value
-                if comp is not None:
-                    setattr(comp, names[vr], value)
-            self._fresh = False
-            return
-        super().set_real(vrs, values)
+        names = self._writers.get(tuple(vrs))
+        if names is None or self._component is None:
+            return self._set_real_first(vrs, values)
+        self._component_vars.update(zip(names, values))
+        self._fresh = False
+
+    def _set_real_first(self, vrs, values):
+        key = tuple(vrs)
+        if not all(vr in self._input_vr for vr in key):
+            return super().set_real(vrs, values)
+        names = self._writers[key] = tuple(self._input_vr[vr] for vr in key)
+        self._set_inputs(names, values)
 
     # -- FMI calls ---------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time, tolerance):
@@ -149,8 +178,11 @@ class ComponentSlave(Fmi2Slave):
         self._initialized = True
 
     def do_step(self, current_time, step_size):
+        comp = self._component
+        if comp is None:
+            comp = self._ensure_component()
         try:
-            self._ensure_component().do_step(current_time, step_size)
+            comp.do_step(current_time, step_size)
         except TriwheelError as exc:
             # fmi2Discard with the reason in the log: the instance stays valid (a raise would be
             # fmi2Fatal, after which pythonfmu's instance must not even be freed)
@@ -161,7 +193,7 @@ class ComponentSlave(Fmi2Slave):
 
     # -- FMU state: registered variables plus the component's own state -----------
     def _get_fmu_state(self):
-        state = {"parameters": dict(self._params), "inputs": dict(self._inputs),
+        state = {"parameters": dict(self._params), "inputs": self._input_values(),
                  "initialized": self._initialized, "start_time": self._start_time,
                  "component": list(self._ensure_component().get_state())}
         return state

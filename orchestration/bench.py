@@ -59,6 +59,11 @@ def machine() -> dict:
 
 
 
+def _wall(summary) -> float:
+    """Seconds from the first initialisation until the results are on disk (the writer has finished)."""
+    return summary["wall_time_s"] + summary["recorder_wait_time_s"]
+
+
 def _one(system, t_end, coupling, in_process, fmu_dir, work):
     out = Path(tempfile.mkdtemp(dir=work))
     result = run_system(system, out, t_end=t_end, coupling=coupling, in_process=in_process, fmu_dir=fmu_dir,
@@ -76,16 +81,19 @@ def measure(t_end, repeat, fmu_dir, work, log=print) -> dict:
     plan = [("in_process", system, "sampled", True), ("fmu_sampled", system, "sampled", False),
             ("fmu_jacobi", system.with_parameters(JACOBI_OVERRIDES), "jacobi", False),
             ("in_process_jacobi", system.with_parameters(JACOBI_OVERRIDES), "jacobi", True)]
-    for name, sys_, coupling, in_process in plan:
-        runs[name] = [_one(sys_, t_end, coupling, in_process, fmu_dir, work) for _ in range(repeat)]
-        log(f"bench: {name}: median {statistics.median(r['wall_time_s'] for r in runs[name]):.3f} s")
-    res = {name: _stats([r["wall_time_s"] for r in rs]) for name, rs in runs.items()}
+    # interleaved (A B C D A B C D ...): a machine that slows down for a while slows every kind alike
+    for _ in range(repeat):
+        for name, sys_, coupling, in_process in plan:
+            runs.setdefault(name, []).append(_one(sys_, t_end, coupling, in_process, fmu_dir, work))
+    for name in runs:
+        log(f"bench: {name}: median {statistics.median(_wall(r) for r in runs[name]):.3f} s")
+    res = {name: _stats([_wall(r) for r in rs]) for name, rs in runs.items()}
     med = {name: v["median"] for name, v in res.items()}
-    overhead = [r["wall_time_s"] - sum(r["fmu_time_s"].values()) for r in runs["fmu_sampled"]]
-    algorithm = [o - r["recorder_time_s"] for o, r in zip(overhead, runs["fmu_sampled"])]
+    overhead = [_wall(r) - sum(r["fmu_time_s"].values()) for r in runs["fmu_sampled"]]
+    algorithm = [o - r["recorder_time_s"] - r["recorder_wait_time_s"] for o, r in zip(overhead, runs["fmu_sampled"])]
     per_step = {}
     def median_run(rs):
-        return sorted(rs, key=lambda r: r["wall_time_s"])[len(rs) // 2]
+        return sorted(rs, key=_wall)[len(rs) // 2]
     fmu_med, inproc_med = median_run(runs["fmu_sampled"]), median_run(runs["in_process"])
     for comp, calls in fmu_med["do_step_calls"].items():
         fmu_us = 1e6 * fmu_med["fmu_time_s"][comp] / calls
@@ -96,8 +104,8 @@ def measure(t_end, repeat, fmu_dir, work, log=print) -> dict:
               "fmu_jacobi_over_in_process_jacobi": med["fmu_jacobi"] / med["in_process_jacobi"],
               "master_overhead_fraction": statistics.median(overhead) / med["fmu_sampled"],
               "master_algorithm_fraction": statistics.median(algorithm) / med["fmu_sampled"],
-              "recorder_fraction": statistics.median(r["recorder_time_s"] for r in runs["fmu_sampled"])
-              / med["fmu_sampled"],
+              "recorder_fraction": statistics.median(r["recorder_time_s"] + r["recorder_wait_time_s"]
+                                                     for r in runs["fmu_sampled"]) / med["fmu_sampled"],
               "in_process_realtime_factor": t_end / med["in_process"],
               "fmu_sampled_realtime_factor": t_end / med["fmu_sampled"]}
     targets = {}
@@ -134,15 +142,14 @@ def engines(t_end, repeat, fmu_dir, work, log=print) -> dict:
 
 def sweep_throughput(t_end, runs, work, log=print) -> dict:
     """Runs per second of one sweep of ``runs`` noise seeds on a warmed-up local cluster of 1 and 2 workers."""
-    from dask.distributed import LocalCluster
-    from .sweep import run_sweep
+    from .sweep import local_cluster, run_sweep
     from .sweep_spec import parse_spec
     def spec(n, name):
         return parse_spec({"sweep": {"name": name, "t_end": t_end}, "fixed": {"KinematicCompensator.noise": True},
                            "axes": {"KinematicCompensator.seed": {"range": {"start": 1, "stop": n}}}})
     out = {}
     for workers in (1, 2):
-        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with local_cluster(workers) as cluster:
             # warm up: every worker imports triwheel and unpacks the FMUs before the clock starts
             run_sweep(spec(workers, "warmup"), Path(work) / f"warmup{workers}", scheduler=cluster.scheduler_address,
                       plots=False)

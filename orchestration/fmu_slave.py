@@ -7,9 +7,11 @@ FMU's log messages attached to every error.
 """
 
 import ctypes
+from ctypes import c_double
 import itertools
 import re
 import shutil
+import struct
 import sys
 import tempfile
 import zipfile
@@ -18,7 +20,8 @@ from xml.etree import ElementTree as ET
 
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
+from fmpy.fmi2 import (FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2True,
+                       fmi2Warning)
 from fmpy.logging import addLoggerProxy
 
 from .errors import BadSystemError, SimulationError
@@ -106,6 +109,32 @@ def _route_message(env, instance, status, category, message):
         messages.append((_STATUS[status] if 0 <= status < len(_STATUS) else str(status), text))
 
 
+#: FMUs made by these tools run Python in the importer's interpreter (pythonfmu embeds or joins
+#: it): their functions are called without releasing the GIL, which they would take back at once.
+PYTHON_HOSTED_TOOLS = ("PythonFMU",)
+
+
+def _step_functions(fmu, md):
+    """fmi2SetReal, fmi2GetReal, fmi2DoStep of a loaded FMU as bare ctypes functions.
+
+    Bare: without ``argtypes``, so the caller passes ctypes objects of the FMI types (checking and
+    converting arguments would cost about as much as the call). For a Python-hosted FMU
+    (:data:`PYTHON_HOSTED_TOOLS`) they come from a ``ctypes.PyDLL`` view of the same library:
+    ctypes then keeps the GIL over the call instead of releasing it for the FMU's
+    ``PyGILState_Ensure`` to take back at once.
+    """
+    if (md.generationTool or "").startswith(PYTHON_HOSTED_TOOLS):
+        lib = ctypes.PyDLL(fmu.dll._name, handle=fmu.dll._handle)
+    else:
+        lib = ctypes.CDLL(fmu.dll._name, handle=fmu.dll._handle)
+    out = []
+    for name in ("fmi2SetReal", "fmi2GetReal", "fmi2DoStep"):
+        fn = getattr(lib, name)
+        fn.restype = ctypes.c_int             # fmi2Status
+        out.append(fn)
+    return out
+
+
 _ROUTES = {}
 _ROUTE_IDS = itertools.count(1)
 _ROUTING_LOGGER = fmi2CallbackLoggerTYPE(_route_message)
@@ -166,13 +195,23 @@ class FmuSlave:
         try:
             return fn()
         except FMICallException as exc:
-            if exc.status >= 4:
-                self._fatal = True          # pythonfmu: such an instance must not be freed (double free)
-            logged = [m for s, m in self.messages[seen:] if s in ("error", "fatal")] or \
-                     [m for _, m in self.messages[seen:]]
-            # the FMU's own message comes first; pythonfmu appends a generic one
-            detail = _clean(logged[0]) if logged else f"{exc.function} returned {_STATUS[exc.status]}"
-            raise SimulationError(self.name, call, t, detail) from None
+            self._fail(call, exc.function, exc.status, t, seen)
+
+    def _fail(self, call, function, status, t, seen):
+        """Raise the SimulationError of a call that returned ``status`` (logged messages from ``seen`` on)."""
+        if status >= 4:
+            self._fatal = True              # pythonfmu: such an instance must not be freed (double free)
+        logged = [m for s, m in self.messages[seen:] if s in ("error", "fatal")] or \
+                 [m for _, m in self.messages[seen:]]
+        # the FMU's own message comes first; pythonfmu appends a generic one
+        detail = _clean(logged[0]) if logged else f"{function} returned {_STATUS[status]}"
+        raise SimulationError(self.name, call, t, detail) from None
+
+    def _raised(self, call, exc):
+        """A call through ``ctypes.PyDLL`` raised the Python error the FMU left set: the FMU's state
+        is unknown, so it is treated as fatal (never freed, as for fmi2Fatal)."""
+        self._fatal = True
+        raise SimulationError(self.name, call, self._t, f"{type(exc).__name__}: {exc}") from None
 
     def _apply_parameters(self):
         for pname, value in self.parameters.items():
@@ -215,9 +254,15 @@ class FmuSlave:
         self._in_vr = vr_t(*[self.variables[n].valueReference for n in inputs])
         self._in_n = len(inputs)
         self._in_buf = (ctypes.c_double * max(1, len(inputs)))()
+        self._pack_inputs = struct.Struct(f"{len(inputs)}d").pack_into
+        self._some = {}                      # input positions -> (value references, count, buffer, packer)
         self._out_vr = (ctypes.c_uint * max(1, len(outputs)))(*[self.variables[n].valueReference for n in outputs])
         self._out_n = len(outputs)
         self._out_buf = (ctypes.c_double * max(1, len(outputs)))()
+        self._out_view = memoryview(self._out_buf).cast("B").cast("d")[:len(outputs)]
+        self._set_real, self._get_real, self._do_step = _step_functions(self.fmu, self.md)
+        self._c = ctypes.c_void_p(self.fmu.component)
+        self._in_nc, self._out_nc = ctypes.c_size_t(self._in_n), ctypes.c_size_t(self._out_n)
 
     def initialize(self, start_time: float) -> None:
         self._t = start_time
@@ -230,23 +275,60 @@ class FmuSlave:
             self._in_init = False
             self._guard("fmi2ExitInitializationMode", self.fmu.exitInitializationMode, self._t)
 
+    # The three calls of every step go straight to the FMU's functions (fmpy's wrappers add a
+    # Python layer and a log check per call); a status above warning raises as in _guard.
     def set_inputs(self, values) -> None:
         if self._in_n:
-            self._in_buf[:self._in_n] = values
-            self._guard("fmi2SetReal", lambda: self.fmu.fmi2SetReal(self.fmu.component, self._in_vr, self._in_n,
-                                                                     self._in_buf), self._t)
+            self._pack_inputs(self._in_buf, 0, *values)
+            seen = len(self.messages)
+            try:
+                status = self._set_real(self._c, self._in_vr, self._in_nc, self._in_buf)
+            except Exception as exc:        # noqa: BLE001 - see _raised
+                self._raised("fmi2SetReal", exc)
+            if status > fmi2Warning:
+                self._fail("fmi2SetReal", "fmi2SetReal", status, self._t, seen)
+
+    def set_some_inputs(self, positions, values) -> None:
+        """Set the bound inputs at ``positions`` (indices into the ``bind`` order) only."""
+        part = self._some.get(positions)
+        if part is None:
+            n = len(positions)
+            vr = (ctypes.c_uint * n)(*[self._in_vr[j] for j in positions])
+            part = self._some[positions] = (vr, ctypes.c_size_t(n), (ctypes.c_double * n)(),
+                                             struct.Struct(f"{n}d").pack_into)
+        vr, nc, buf, pack = part
+        pack(buf, 0, *values)
+        seen = len(self.messages)
+        try:
+            status = self._set_real(self._c, vr, nc, buf)
+        except Exception as exc:            # noqa: BLE001 - see _raised
+            self._raised("fmi2SetReal", exc)
+        if status > fmi2Warning:
+            self._fail("fmi2SetReal", "fmi2SetReal", status, self._t, seen)
 
     def get_outputs(self) -> list:
         if not self._out_n:
             return []
-        self._guard("fmi2GetReal", lambda: self.fmu.fmi2GetReal(self.fmu.component, self._out_vr, self._out_n,
-                                                                 self._out_buf), self._t)
-        return self._out_buf[:self._out_n]
+        seen = len(self.messages)
+        try:
+            status = self._get_real(self._c, self._out_vr, self._out_nc, self._out_buf)
+        except Exception as exc:            # noqa: BLE001 - see _raised
+            self._raised("fmi2GetReal", exc)
+        if status > fmi2Warning:
+            self._fail("fmi2GetReal", "fmi2GetReal", status, self._t, seen)
+        return self._out_view.tolist()
 
     def do_step(self, t: float, h: float) -> None:
-        self._leave_init()
+        if self._in_init:
+            self._leave_init()
         self._t = t
-        self._guard("fmi2DoStep", lambda: self.fmu.doStep(t, h), t)
+        seen = len(self.messages)
+        try:
+            status = self._do_step(self._c, c_double(t), c_double(h), fmi2True)
+        except Exception as exc:            # noqa: BLE001 - see _raised
+            self._raised("fmi2DoStep", exc)
+        if status > fmi2Warning:
+            self._fail("fmi2DoStep", "fmi2DoStep", status, t, seen)
         self._t = t + h
 
     def terminate(self) -> None:

@@ -1,5 +1,6 @@
 """In-process slaves: the components driven directly, without FMI (the oracle of the FMU runs)."""
 
+from ..components.block import attribute_reader, write_attributes
 from ..components.configure import BUILDERS
 from .errors import BadSystemError
 
@@ -18,7 +19,8 @@ class InProcessSlave:
         self.component = BUILDERS[kind](dict(parameters))
         self.input_names = tuple(self.component.inputs)
         self.output_names = tuple(self.component.outputs)
-        self._in, self._out = (), ()
+        self._in, self._read = (), attribute_reader(self.output_names)
+        self._some = {}
         self.step_invariant = True       # every component steps k periods exactly as k steps
 
     def bind(self, inputs, outputs) -> None:
@@ -27,7 +29,8 @@ class InProcessSlave:
             for n in names:
                 if n not in known:
                     raise BadSystemError(f"component {self.name}: {self.kind} has no {what} {n!r}")
-        self._in, self._out = tuple(inputs), tuple(outputs)
+        self._in, self._read = tuple(inputs), attribute_reader(tuple(outputs))
+        self._some = {}
         deps = self.component.dependencies
         self.feedthrough = any(deps[o] for o in outputs)
 
@@ -35,14 +38,19 @@ class InProcessSlave:
         self.component.clock.t0 = start_time
 
     def set_inputs(self, values) -> None:
-        comp = self.component
-        for name, value in zip(self._in, values):
-            setattr(comp, name, value)
+        write_attributes(self.component, self._in, values)
+
+    def set_some_inputs(self, positions, values) -> None:
+        """Set the bound inputs at ``positions`` (indices into the ``bind`` order) only."""
+        names = self._some.get(positions)
+        if names is None:
+            names = self._some[positions] = tuple(self._in[j] for j in positions)
+        write_attributes(self.component, names, values)
 
     def get_outputs(self) -> list:
         comp = self.component
         comp.evaluate()
-        return [getattr(comp, name) for name in self._out]
+        return self._read(comp)
 
     def do_step(self, t: float, h: float) -> None:
         self.component.do_step(t, h)

@@ -18,18 +18,28 @@ other components' previous steps, then all step and publish (libcosim's
 fixed-step algorithm).
 
 The master knows only names and numbers: any slave with the interface of
-:class:`~triwheel.orchestration.inprocess.InProcessSlave` runs.
+:class:`~triwheel.orchestration.inprocess.InProcessSlave` runs (``set_some_inputs`` is
+optional: without it every input is set whenever one moves).
 """
 
 import itertools
 import math
 from math import isfinite
 from dataclasses import dataclass
-from time import perf_counter
+from operator import itemgetter
+from time import perf_counter, process_time
 
 from .errors import BadSystemError, SimulationError
 
 COUPLINGS = ("sampled", "jacobi")
+
+
+def _picker(positions):
+    """A function returning the items at ``positions`` of a sequence, as a tuple (in C: itemgetter)."""
+    if len(positions) == 1:
+        (p,) = positions
+        return lambda values: (values[p],)
+    return itemgetter(*positions)
 
 
 @dataclass
@@ -41,6 +51,7 @@ class RunStats:
     component_time_s: dict   # seconds spent inside each component's calls
     wall_time_s: float
     do_step_calls: dict      # doStep calls (fewer than steps where steps were coalesced)
+    cpu_time_s: float        # CPU seconds of this process over the run (less noisy than wall time)
 
 
 class Master:
@@ -66,8 +77,7 @@ class Master:
         index = {n: i for i, n in enumerate(self.names)}
         # every output of every slave is published (observers may record any of them)
         self.outputs = [list(s.output_names) for s in self.slaves]
-        inputs = [[] for _ in self.slaves]
-        self.transfers = [[] for _ in self.slaves]      # per end slave: (start slave, output position)
+        links = [[] for _ in self.slaves]              # per end slave: (start slave, output position, input)
         fed = {}
         for conn in system.connections:
             for comp, var, known, what in ((conn.start_component, conn.start_variable, "output_names", "output"),
@@ -81,10 +91,21 @@ class Master:
                 raise BadSystemError(f"{system.origin}: input {key[0]}.{key[1]} is fed twice: by {fed[key]} and {conn}")
             fed[key] = conn
             s, e = index[conn.start_component], index[conn.end_component]
-            inputs[e].append(conn.end_variable)
-            self.transfers[e].append((s, self.outputs[s].index(conn.start_variable)))
-        for slave, ins, outs in zip(self.slaves, inputs, self.outputs):
-            slave.bind(ins, outs)
+            links[e].append((s, self.outputs[s].index(conn.start_variable), conn.end_variable))
+        # inputs are bound grouped by start slave: the values of one start slave move together
+        links = [sorted(ln, key=lambda x: x[0]) for ln in links]
+        self.transfers = [[(s, p) for s, p, _ in ln] for ln in links]
+        self.groups = []                                   # per end slave: [(start slave, picker, positions)]
+        for e, ln in enumerate(links):
+            self.slaves[e].bind([name for _, _, name in ln], self.outputs[e])
+            groups = []
+            for s in sorted({s for s, _, _ in ln}):
+                positions = tuple(j for j, (src, _, _) in enumerate(ln) if src == s)
+                groups.append((s, _picker([ln[j][1] for j in positions]), positions))
+            self.groups.append(groups)
+        # outputs that feed an input are checked for NaN / inf when read: a diverging run stops there
+        self._connected = [tuple(sorted({p for tr in self.transfers for s, p in tr if s == i}))
+                           for i in range(len(self.slaves))]
         self.neighbours = [set() for _ in self.slaves]
         for e, tr in enumerate(self.transfers):
             for s, _ in tr:
@@ -92,7 +113,7 @@ class Master:
                 self.neighbours[s].add(e)
         self.values = [None] * len(self.slaves)
         self._stale = [True] * len(self.slaves)
-        self._held = [[None] * len(tr) for tr in self.transfers]
+        self._held = [[()] * len(g) for g in self.groups]   # per end slave: the values of each group
         self.steps = [0] * len(self.slaves)
         self.calls = [0] * len(self.slaves)
         self.busy = [0.0] * len(self.slaves)
@@ -117,33 +138,61 @@ class Master:
     def _call(self, i, what, t, fn, *args):
         t0 = perf_counter()
         try:
-            return fn(*args)
+            out = fn(*args)
         except SimulationError:
             raise
         except Exception as exc:  # noqa: BLE001 - every failure of a slave is reported with its name and time
             raise SimulationError(self.names[i], what, t, str(exc)) from exc
-        finally:
-            self.busy[i] += perf_counter() - t0
+        self.busy[i] += perf_counter() - t0
+        return out
 
     def _value(self, i, t):
         """Slave i's published outputs, fetched now if they changed since they were last read."""
         if self._stale[i]:
-            self.values[i] = self._call(i, "get outputs", t, self.slaves[i].get_outputs)
+            vals = self._call(i, "get outputs", t, self.slaves[i].get_outputs)
+            if not isfinite(sum(vals)):              # one C call; NaN and inf propagate through a sum
+                for p in self._connected[i]:         # which one (unconnected outputs may be anything)
+                    if not isfinite(vals[p]):
+                        raise SimulationError(self.names[i], "get outputs", t,
+                                              f"output {self.outputs[i][p]} = {vals[p]!r} is not finite")
+            self.values[i] = vals
             self._stale[i] = False
         return self.values[i]
 
-    def _feed(self, i, k, t, comm):
-        """Set slave i's inputs: values of start slaves at a communication point move, the others hold."""
-        if self.transfers[i]:
-            held = self._held[i]
-            for j, (s, p) in enumerate(self.transfers[i]):
-                if k % comm[s] == 0:
-                    v = self._value(s, t)[p]
-                    if not isfinite(v):          # a diverging run stops where it diverges
-                        raise SimulationError(self.names[s], "get outputs", t,
-                                              f"output {self.outputs[s][p]} = {v!r} is not finite")
-                    held[j] = v
-            self._call(i, "set inputs", t, self.slaves[i].set_inputs, list(held))
+    def _feed_plan(self, i, k, comm):
+        """What feeding slave i at tick k does: (groups that move, setter, input positions or None for all).
+
+        A slave with ``set_some_inputs(positions, values)`` is sent only the values that moved
+        (none: no call); FMI inputs keep their values until set again, so nothing else changes.
+        """
+        groups = self.groups[i]
+        moves = tuple((g, s, pick) for g, (s, pick, _) in enumerate(groups) if k % comm[s] == 0)
+        slave = self.slaves[i]
+        if not groups:
+            return (), None, None
+        if len(moves) == len(groups) or not hasattr(slave, "set_some_inputs"):
+            return moves, slave.set_inputs, None
+        if not moves:
+            return (), None, None
+        return moves, slave.set_some_inputs, tuple(itertools.chain.from_iterable(groups[g][2] for g, _, _ in moves))
+
+    def _feed(self, i, t, plan):
+        """Set slave i's inputs as ``plan`` says: values of start slaves at a communication point move."""
+        moves, setter, positions = plan
+        if setter is None:
+            return
+        held, stale, values = self._held[i], self._stale, self.values
+        for g, s, pick in moves:
+            held[g] = pick(self._value(s, t) if stale[s] else values[s])
+        if positions is None:
+            self._call(i, "set inputs", t, setter, list(itertools.chain.from_iterable(held)))
+        else:
+            self._call(i, "set inputs", t, setter, positions,
+                       list(itertools.chain.from_iterable(held[g] for g, _, _ in moves)))
+
+    def _schedule(self, k, comm):
+        """The work of tick k, the same at every tick of the same phase: [(due slave, its feed plan)]."""
+        return [(i, self._feed_plan(i, k, comm)) for i in range(len(self.slaves)) if k % comm[i] == 0]
 
     def run(self, t_end: float, observers=(), progress=None) -> RunStats:
         """Initialise, then step until t_end (a whole number of base steps).
@@ -166,7 +215,7 @@ class Master:
         record = math.gcd(*[o.every for o in observers]) if observers else None
         comm = [math.gcd(c, K) for c in self.communication_factors(record, K)]   # no step past t_end
         self.comm = comm
-        wall0 = perf_counter()
+        wall0, cpu0 = perf_counter(), process_time()
         n = len(self.slaves)
         sampled = self.coupling == "sampled"
         # in sampled mode new inputs change a direct-feedthrough slave's outputs at once ...
@@ -182,44 +231,49 @@ class Master:
             for i in range(n):                               # initialisation in dependency (hierarchy) order
                 self._call(i, "initialize", t0, self.slaves[i].initialize, t0)
             for i in range(n):
-                self._feed(i, 0, t0, comm)
+                self._feed(i, t0, self._feed_plan(i, 0, comm))
                 self._stale[i] = True
             stride = math.gcd(*comm, *([record] if record else []))    # no tick in between has work
+            period = math.lcm(*comm, *([record] if record else []))    # the schedule repeats after it
+            schedules = {}
             # each slave's outputs as of its last communication point: what a row at t_k shows
             # (a slave that has stepped past t_k has no value for t_k to give)
             snap = list(self.values)
+            stale, values = self._stale, self.values
             for k in itertools.chain(range(0, K, stride), (K,)):
                 t = t0 + k * h
-                due = [i for i in range(n) if k % comm[i] == 0]
+                schedule = schedules.get(k % period)
+                if schedule is None:
+                    schedule = schedules[k % period] = self._schedule(k, comm)
                 if not sampled:                              # jacobi: everyone reads end-of-step values
-                    for i in due:
-                        for s, _ in self.transfers[i]:
-                            if k % comm[s] == 0:
+                    for i, (moves, _, _) in schedule:
+                        for _, s, _ in moves:
+                            if stale[s]:
                                 self._value(s, t)
-                for i in due:
-                    self._feed(i, k, t, comm)
+                for i, plan in schedule:
+                    self._feed(i, t, plan)
                     if restale[i]:
-                        self._stale[i] = True
+                        stale[i] = True
                 if record is not None:
-                    for i in due:
-                        snap[i] = self._value(i, t)
+                    for i, _ in schedule:
+                        snap[i] = self._value(i, t) if stale[i] else values[i]
                     if k % record == 0 or k == K:
                         for obs in observers:
                             if k % obs.every == 0 or k == K:
                                 obs.observe(k, t, list(snap))
                 if k == K:
                     break
-                for i in due:
+                for i, _ in schedule:
                     self._call(i, "doStep", t, self.slaves[i].do_step, t, comm[i] * h)
                     self.steps[i] += comm[i] // self.factors[i]
                     self.calls[i] += 1
                     if end_of_step[i]:
-                        self._stale[i] = True
+                        stale[i] = True
                 if progress is not None and k % every < stride:
                     progress(k + stride, K)
         finally:
             self.stats = RunStats(k, dict(zip(self.names, self.steps)), dict(zip(self.names, self.busy)),
-                                  perf_counter() - wall0, dict(zip(self.names, self.calls)))
+                                  perf_counter() - wall0, dict(zip(self.names, self.calls)), process_time() - cpu0)
         return self.stats
 
     def terminate(self) -> None:

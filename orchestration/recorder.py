@@ -1,53 +1,123 @@
-"""Observers of a run: a CSV recorder that writes as the run goes (and keeps the columns for analysis)."""
+"""Observers of a run: a CSV recorder that writes as the run goes (and keeps the columns for analysis).
 
+Formatting floats as text is the recorder's whole cost (~0.5 us a value, 36 values a row).
+So the run only appends the values to a list and, once per :data:`FLUSH_INTERVAL_S` of
+simulated time, sends them as raw float64 to a writer process (``csv_writer.py``) that
+formats them on another core. If that process cannot be started the recorder formats in
+this process instead (:data:`WRITER_PROCESS` = False forces it); the CSV is the same, byte
+for byte, either way.
+"""
+
+import os
+import subprocess
+import sys
+from array import array
 from pathlib import Path
 from time import perf_counter
 
-#: Results are flushed to disk at least this often, in simulated seconds.
+from . import csv_writer
+from .errors import BadUsageError
+
+#: Results are handed to the writer (and so reach the disk) at least this often, in simulated seconds.
 FLUSH_INTERVAL_S = 1.0
+#: Format the CSV in a separate process (True) or in this one (False).
+WRITER_PROCESS = True
 
 
 class CsvRecorder:
-    """Writes ``time, component.variable, ...`` every ``every`` ticks; floats as shortest round-trip repr."""
+    """Writes ``time, component.variable, ...`` every ``every`` ticks; floats as shortest round-trip repr.
 
-    def __init__(self, path: Path, names, outputs, every: int, base_step: float):
-        self.path = Path(path)
+    With ``path`` None nothing is written: the columns are only kept (for a run's summary).
+    """
+
+    def __init__(self, path, names, outputs, every: int, base_step: float, writer_process=None):
+        self.path = None if path is None else Path(path)
         self.every = every
         self.columns = ["time"] + [f"{n}.{v}" for n, outs in zip(names, outputs) for v in outs]
-        self.rows = []
-        self._file = self.path.open("w", newline="\n")
-        self._file.write(",".join(self.columns) + "\n")
+        self._flat = []                                   # every recorded value, row after row
+        self._sent = 0                                    # values handed to the writer so far
         self._flush_every = max(1, round(FLUSH_INTERVAL_S / base_step))
         self._flushed = 0
-        self.busy = 0.0                                   # seconds spent recording (an observer's cost)
-        self._last = [None] * len(outputs)                # per slave: the values list last written ...
-        self._text = [""] * len(outputs)                  # ... and its formatted text
+        self.busy = 0.0                                   # seconds spent recording in the run (an observer's cost)
+        self.wait = 0.0                                   # seconds spent at close, waiting for the file
+        header = (",".join(self.columns) + "\n").encode("utf-8")
+        use_process = WRITER_PROCESS if writer_process is None else writer_process
+        self._proc = _start_writer(self.path, len(self.columns)) if use_process and self.path else None
+        self._file = None
+        if self.path is None:
+            pass
+        elif self._proc is not None:
+            self._proc.stdin.write(header)
+            self._proc.stdin.flush()
+        else:
+            self._file = self.path.open("w", newline="\n")
+            self._file.write(header.decode("utf-8"))
+            self._file.flush()
+
+    @property
+    def rows(self) -> int:
+        return len(self._flat) // len(self.columns)
 
     def observe(self, k: int, t: float, values) -> None:
         t0 = perf_counter()
-        row, parts = [t], [repr(float(t))]
-        for j, vals in enumerate(values):
-            row.extend(vals)
-            if vals is not self._last[j]:                 # a slave's values are re-read only when they change
-                if any(type(v) is not float for v in vals):   # numpy scalars would print as np.float64(...)
-                    vals = [float(v) for v in vals]
-                # str() of a list of floats is their shortest round-trip repr, in one C call
-                self._text[j], self._last[j] = str(vals)[1:-1].replace(", ", ","), values[j]
-            if self._text[j]:
-                parts.append(self._text[j])
-        self.rows.append(row)
-        self._file.write(",".join(parts) + "\n")
+        flat = self._flat
+        flat.append(t)
+        for vals in values:
+            flat.extend(vals)
         if k - self._flushed >= self._flush_every:
-            self._file.flush()
+            self._flush()
             self._flushed = k
         self.busy += perf_counter() - t0
 
+    def _flush(self) -> None:
+        if self.path is None:
+            return
+        block = array("d", self._flat[self._sent:])
+        self._sent = len(self._flat)
+        if self._proc is not None:
+            try:
+                self._proc.stdin.write(block.tobytes())
+                self._proc.stdin.flush()
+            except OSError:                               # the writer died: report it at close
+                self._proc.stdin = None
+                raise BadUsageError(self._writer_failure()) from None
+        else:
+            self._file.write(csv_writer.format_rows(block, len(self.columns)))
+            self._file.flush()
+
     def close(self) -> None:
-        if not self._file.closed:
-            self._file.close()
+        """Write what is left and wait until the file is complete."""
+        t0 = perf_counter()
+        try:
+            if self._proc is not None and self._proc.stdin is not None:
+                self._flush()
+                self._proc.stdin.close()
+                if self._proc.wait() != 0:
+                    raise BadUsageError(self._writer_failure())
+            elif self._file is not None and not self._file.closed:
+                self._flush()
+                self._file.close()
+        finally:
+            self.wait += perf_counter() - t0
+
+    def _writer_failure(self) -> str:
+        self._proc.wait()
+        detail = self._proc.stderr.read().decode("utf-8", "replace").strip().splitlines()
+        return f"{self.path}: the CSV writer failed ({detail[-1] if detail else f'exit {self._proc.returncode}'})"
 
     def data(self) -> dict:
         """The recorded columns as numpy arrays keyed by column name."""
         import numpy as np
-        table = np.array(self.rows, dtype=float).reshape(len(self.rows), len(self.columns))
+        table = np.array(self._flat, dtype=float).reshape(self.rows, len(self.columns))
         return {name: table[:, j] for j, name in enumerate(self.columns)}
+
+
+def _start_writer(path: Path, columns: int):
+    """The writer process, or None if it cannot be started (then the recorder formats itself)."""
+    session = {"start_new_session": True} if os.name == "posix" else \
+        {"creationflags": subprocess.CREATE_NEW_PROCESS_GROUP}
+    try:
+        return subprocess.Popen([sys.executable, "-I", "-S", csv_writer.__file__, str(path), str(columns)],
+                                stdin=subprocess.PIPE, stderr=subprocess.PIPE, **session)
+    except OSError:
+        return None

@@ -96,10 +96,11 @@ def _progress_bar(total_ticks):
 
 
 def run_system(system, out_dir, *, t_end=None, coupling="sampled", in_process=False, fmu_dir=None,
-               record_interval=DEFAULT_RECORD_INTERVAL, progress=True, coalesce=True, figures=True) -> RunResult:
-    """Run ``system`` and write results.csv, summary.json, the figures (unless ``figures`` is False),
-    parameters.json and the system that ran (SystemStructure.ssd, with every override as a parameter
-    binding) to ``out_dir``."""
+               record_interval=DEFAULT_RECORD_INTERVAL, progress=True, coalesce=True, figures=True,
+               results_csv=True) -> RunResult:
+    """Run ``system`` and write results.csv (unless ``results_csv`` is False), summary.json, the
+    figures (unless ``figures`` is False), parameters.json and the system that ran
+    (SystemStructure.ssd, with every override as a parameter binding) to ``out_dir``."""
     t_end = system.stop_time if t_end is None else t_end
     if t_end is None or not isfinite(t_end) or not t_end > system.start_time:
         raise BadUsageError(f"--t-end = {t_end!r} s must be finite and > the start time {system.start_time!r} s")
@@ -124,7 +125,8 @@ def run_system(system, out_dir, *, t_end=None, coupling="sampled", in_process=Fa
     params = parameter_values(system, slaves)
     (out_dir / "parameters.json").write_text(json.dumps(params, indent=2, sort_keys=True) + "\n")
     write_ssd(system, out_dir / SSD_NAME)
-    recorder = CsvRecorder(out_dir / "results.csv", master.names, master.outputs, every, system.base_step)
+    recorder = CsvRecorder(out_dir / "results.csv" if results_csv else None, master.names, master.outputs, every,
+                           system.base_step)
     update, close_bar = _progress_bar(round((t_end - system.start_time) / system.base_step)) if progress else (None, lambda: None)
     status, error, interrupted = "ok", None, False
     try:
@@ -145,10 +147,10 @@ def run_system(system, out_dir, *, t_end=None, coupling="sampled", in_process=Fa
     simulated = stats.ticks * system.base_step
     summary.update({
         "t_end_s": t_end, "t_reached_s": system.start_time + simulated, "coupling": coupling,
-        "in_process": in_process, "wall_time_s": stats.wall_time_s,
+        "in_process": in_process, "wall_time_s": stats.wall_time_s, "cpu_time_s": stats.cpu_time_s,
         "realtime_factor": simulated / stats.wall_time_s if stats.wall_time_s > 0 else None,
         "steps": stats.steps, "do_step_calls": stats.do_step_calls, "fmu_time_s": stats.component_time_s,
-        "recorder_time_s": recorder.busy,
+        "recorder_time_s": recorder.busy, "recorder_wait_time_s": recorder.wait,
         "status": status, "error": error,
     })
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")

@@ -120,10 +120,11 @@ def execute_run(task: dict, bundle: dict) -> dict:
         tmp = Path(tempfile.mkdtemp(prefix=f"triwheel-run{task['index']}-", dir=_scratch()))
         try:
             try:
-                # no Fig. 6 and 7: the run folder is temporary, and drawing them costs ~1.2 s a run
+                # no Fig. 6 and 7 and no results.csv: the run folder is temporary (KEPT_FILES come
+                # back), drawing costs ~1.2 s a run and the CSV's text as much as a third of the run
                 summary = run_system(task["system"], tmp, t_end=task["t_end"], coupling=task["coupling"],
                                      fmu_dir=fmu_dir, record_interval=task["record_interval"],
-                                     progress=False, figures=False).summary
+                                     progress=False, figures=False, results_csv=False).summary
             except TriwheelError as exc:
                 summary = {"status": "failed", "error": str(exc)}
             except Exception as exc:            # noqa: BLE001 - any failure of one run is that run's row
@@ -151,7 +152,7 @@ def _note(text):
 def _connect(args, n_runs):
     """(client, cluster or None, worker count)."""
     import logging
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
     if args.scheduler:
         try:
             client = Client(args.scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
@@ -175,12 +176,26 @@ def _connect(args, n_runs):
     if main:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.ERROR)
+        cluster = local_cluster(n, silence_logs=logging.ERROR)
     finally:
         if main:
             signal.signal(signal.SIGINT, signal.SIG_DFL if previous is None else previous)
     return Client(cluster), cluster, n
+
+
+#: Dask settings of the local cluster: the workers' statistical profiler samples every thread's
+#: stack every 10 ms while the pure-Python co-simulation holds the GIL (an external cluster sets
+#: it with DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False, docs/sweeps.md).
+LOCAL_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False}
+
+
+def local_cluster(n_workers: int, **kwargs):
+    """A LocalCluster of ``n_workers`` single-threaded worker processes, without the profiler."""
+    import dask
+    from dask.distributed import LocalCluster
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                            **kwargs)
 
 
 def _check_workers(client):

@@ -190,3 +190,60 @@ def test_rows_show_each_slave_as_of_its_last_communication_point(coalesce):
     Master(system, {"A": Clock("A"), "B": Clock("B")}, coalesce=coalesce).run(12 * H, [rec])
     assert [(k, round(a / H), round(b / H)) for k, (a, b) in rec.rows] == [
         (0, 0, 0), (2, 2, 0), (4, 4, 3), (6, 6, 6), (8, 8, 6), (10, 10, 9), (12, 12, 12)]
+
+
+class FullSetsOnly:
+    """An in-process slave without ``set_some_inputs``: the master must then set every input."""
+
+    def __init__(self, slave):
+        self._slave, self.sets = slave, []
+
+    def __getattr__(self, name):
+        if name == "set_some_inputs":
+            raise AttributeError(name)
+        return getattr(self._slave, name)
+
+    def set_inputs(self, values):
+        self.sets.append(len(values))
+        self._slave.set_inputs(values)
+
+
+class CountingSets(FullSetsOnly):
+    """Passes partial sets through, counting how many values each call carries."""
+
+    def __getattr__(self, name):
+        return getattr(self._slave, name)
+
+    def set_some_inputs(self, positions, values):
+        assert len(positions) == len(values)
+        self.sets.append(len(values))
+        self._slave.set_some_inputs(positions, values)
+
+
+@pytest.mark.parametrize("coupling", ["sampled", "jacobi"])
+def test_only_moved_inputs_are_set_and_that_changes_nothing(coupling):
+    # Section V's controller takes 4 encoder values from the plant every 10 ms and 7 reference
+    # values from the compensator every 100 ms: sent only when they move, results stay equal
+    from triwheel.orchestration.inprocess import InProcessSlave
+    from triwheel.orchestration.scenario import section_v_system
+    system = section_v_system().with_parameters({"DynamicController": {"K_s2": 5.0}})
+    rows = {}
+    for wrapper in (FullSetsOnly, CountingSets):
+        slaves = {c.name: wrapper(InProcessSlave(c.name, c.kind, c.parameters)) for c in system.components}
+        seen = []
+
+        class Rows:
+            every = 10
+
+            def observe(self, k, t, values):
+                seen.append((k, [list(v) for v in values]))
+        Master(system, slaves, coupling).run(1.0, [Rows()])
+        rows[wrapper] = seen
+        controller = slaves["DynamicController"].sets
+        if wrapper is FullSetsOnly:
+            # the initial exchange, then ticks 0, 10 ms, ... 1 s
+            assert set(controller) == {11} and len(controller) == 1 + 101
+        else:
+            # the initial exchange and ticks 0, 100 ms ... 1 s: all 11 values; the 90 others: the 4 encoders
+            assert sorted(controller) == [4] * 90 + [11] * (1 + 11)
+    assert rows[FullSetsOnly] == rows[CountingSets]

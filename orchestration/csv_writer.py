@@ -1,0 +1,58 @@
+"""Turns rows of float64 into CSV text: in the recorder's own process, or as a separate writer process.
+
+Run as a script (``python -I -S csv_writer.py RESULTS.csv COLUMNS``) it reads from stdin
+one header line, then rows of ``COLUMNS`` native float64 values, and writes the CSV as the
+rows arrive, flushing after every chunk. At end of input it writes what is left and exits 0.
+It needs only the standard library (no package import, no site), so it starts in ~15 ms,
+and it formats on a core of its own while the co-simulation runs. Ctrl-C does not reach it
+(own session): the recorder closes its input and it finishes the file.
+"""
+
+import sys
+from array import array
+
+#: Bytes read from the pipe at a time (a multiple of 8; the recorder sends ~30 kB per flush).
+READ_CHUNK = 1 << 16
+
+
+def format_rows(values, columns: int) -> str:
+    """CSV lines of ``values`` (a flat sequence of floats, ``columns`` per row), shortest round-trip repr.
+
+    ``str`` of a list of floats is their shortest round-trip repr in one C call; a row equal
+    to the previous one in some columns pays for the repr again (cheaper than comparing).
+    """
+    lines = []
+    for start in range(0, len(values), columns):
+        lines.append(str(values[start:start + columns].tolist())[1:-1].replace(", ", ","))
+    return "\n".join(lines) + "\n" if lines else ""
+
+
+def serve(source, sink, columns: int) -> None:
+    """Copy the header line, then format every complete row read from ``source`` into ``sink``."""
+    sink.write(source.readline().decode("utf-8"))
+    sink.flush()
+    row_bytes = 8 * columns
+    pending = b""
+    while True:
+        chunk = source.read1(READ_CHUNK) if hasattr(source, "read1") else source.read(READ_CHUNK)
+        if not chunk:
+            break
+        pending += chunk
+        whole = len(pending) - len(pending) % row_bytes
+        if whole:
+            sink.write(format_rows(array("d", pending[:whole]), columns))
+            sink.flush()
+            pending = pending[whole:]
+    if pending:
+        raise SystemExit(f"csv_writer: input ended inside a row ({len(pending)} of {row_bytes} bytes)")
+
+
+def main(argv) -> int:
+    path, columns = argv[1], int(argv[2])
+    with open(path, "w", newline="\n") as sink:
+        serve(sys.stdin.buffer, sink, columns)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
