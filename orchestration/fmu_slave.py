@@ -135,6 +135,13 @@ def _step_functions(fmu, md):
     return out
 
 
+def _input_part(value_references) -> tuple:
+    """(value references, count, buffer, packer) of one fmi2SetReal over these inputs, preallocated."""
+    n = len(value_references)
+    return ((ctypes.c_uint * max(1, n))(*value_references), ctypes.c_size_t(n),
+            (ctypes.c_double * max(1, n))(), struct.Struct(f"{n}d").pack_into)
+
+
 _ROUTES = {}
 _ROUTE_IDS = itertools.count(1)
 _ROUTING_LOGGER = fmi2CallbackLoggerTYPE(_route_message)
@@ -250,19 +257,17 @@ class FmuSlave:
         deps = {u.variable.name: u.dependencies for u in self.md.outputs}
         # no dependencies attribute means "may depend on every input"
         self.feedthrough = any(deps.get(o) is None or len(deps[o]) > 0 for o in outputs)
-        vr_t = ctypes.c_uint * max(1, len(inputs))
-        self._in_vr = vr_t(*[self.variables[n].valueReference for n in inputs])
+        self._in_vr = [self.variables[n].valueReference for n in inputs]
         self._in_n = len(inputs)
-        self._in_buf = (ctypes.c_double * max(1, len(inputs)))()
-        self._pack_inputs = struct.Struct(f"{len(inputs)}d").pack_into
-        self._some = {}                      # input positions -> (value references, count, buffer, packer)
+        self._all_inputs = _input_part(self._in_vr)
+        self._some = {}                      # input positions -> their _input_part
         self._out_vr = (ctypes.c_uint * max(1, len(outputs)))(*[self.variables[n].valueReference for n in outputs])
         self._out_n = len(outputs)
         self._out_buf = (ctypes.c_double * max(1, len(outputs)))()
         self._out_view = memoryview(self._out_buf).cast("B").cast("d")[:len(outputs)]
         self._set_real, self._get_real, self._do_step = _step_functions(self.fmu, self.md)
         self._c = ctypes.c_void_p(self.fmu.component)
-        self._in_nc, self._out_nc = ctypes.c_size_t(self._in_n), ctypes.c_size_t(self._out_n)
+        self._out_nc = ctypes.c_size_t(self._out_n)
 
     def initialize(self, start_time: float) -> None:
         self._t = start_time
@@ -277,58 +282,42 @@ class FmuSlave:
 
     # The three calls of every step go straight to the FMU's functions (fmpy's wrappers add a
     # Python layer and a log check per call); a status above warning raises as in _guard.
+    def _fmi(self, call, fn, *args) -> None:
+        seen = len(self.messages)
+        try:
+            status = fn(self._c, *args)
+        except Exception as exc:            # noqa: BLE001 - see _raised
+            self._raised(call, exc)
+        if status > fmi2Warning:
+            self._fail(call, call, status, self._t, seen)
+
+    def _send(self, part, values) -> None:
+        vr, nc, buf, pack = part
+        pack(buf, 0, *values)
+        self._fmi("fmi2SetReal", self._set_real, vr, nc, buf)
+
     def set_inputs(self, values) -> None:
         if self._in_n:
-            self._pack_inputs(self._in_buf, 0, *values)
-            seen = len(self.messages)
-            try:
-                status = self._set_real(self._c, self._in_vr, self._in_nc, self._in_buf)
-            except Exception as exc:        # noqa: BLE001 - see _raised
-                self._raised("fmi2SetReal", exc)
-            if status > fmi2Warning:
-                self._fail("fmi2SetReal", "fmi2SetReal", status, self._t, seen)
+            self._send(self._all_inputs, values)
 
     def set_some_inputs(self, positions, values) -> None:
         """Set the bound inputs at ``positions`` (indices into the ``bind`` order) only."""
         part = self._some.get(positions)
         if part is None:
-            n = len(positions)
-            vr = (ctypes.c_uint * n)(*[self._in_vr[j] for j in positions])
-            part = self._some[positions] = (vr, ctypes.c_size_t(n), (ctypes.c_double * n)(),
-                                             struct.Struct(f"{n}d").pack_into)
-        vr, nc, buf, pack = part
-        pack(buf, 0, *values)
-        seen = len(self.messages)
-        try:
-            status = self._set_real(self._c, vr, nc, buf)
-        except Exception as exc:            # noqa: BLE001 - see _raised
-            self._raised("fmi2SetReal", exc)
-        if status > fmi2Warning:
-            self._fail("fmi2SetReal", "fmi2SetReal", status, self._t, seen)
+            part = self._some[positions] = _input_part([self._in_vr[j] for j in positions])
+        self._send(part, values)
 
     def get_outputs(self) -> list:
         if not self._out_n:
             return []
-        seen = len(self.messages)
-        try:
-            status = self._get_real(self._c, self._out_vr, self._out_nc, self._out_buf)
-        except Exception as exc:            # noqa: BLE001 - see _raised
-            self._raised("fmi2GetReal", exc)
-        if status > fmi2Warning:
-            self._fail("fmi2GetReal", "fmi2GetReal", status, self._t, seen)
+        self._fmi("fmi2GetReal", self._get_real, self._out_vr, self._out_nc, self._out_buf)
         return self._out_view.tolist()
 
     def do_step(self, t: float, h: float) -> None:
         if self._in_init:
             self._leave_init()
         self._t = t
-        seen = len(self.messages)
-        try:
-            status = self._do_step(self._c, c_double(t), c_double(h), fmi2True)
-        except Exception as exc:            # noqa: BLE001 - see _raised
-            self._raised("fmi2DoStep", exc)
-        if status > fmi2Warning:
-            self._fail("fmi2DoStep", "fmi2DoStep", status, t, seen)
+        self._fmi("fmi2DoStep", self._do_step, c_double(t), c_double(h), fmi2True)
         self._t = t + h
 
     def terminate(self) -> None:

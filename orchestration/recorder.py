@@ -44,12 +44,10 @@ class CsvRecorder:
         use_process = WRITER_PROCESS if writer_process is None else writer_process
         self._proc = _start_writer(self.path, len(self.columns)) if use_process and self.path else None
         self._file = None
-        if self.path is None:
-            pass
-        elif self._proc is not None:
+        if self._proc is not None:
             self._proc.stdin.write(header)
             self._proc.stdin.flush()
-        else:
+        elif self.path is not None:
             self._file = self.path.open("w", newline="\n")
             self._file.write(header.decode("utf-8"))
             self._file.flush()
