@@ -140,8 +140,38 @@ def engines(t_end, repeat, fmu_dir, work, log=print) -> dict:
     return out
 
 
-def sweep_throughput(t_end, runs, work, log=print) -> dict:
-    """Runs per second of one sweep of ``runs`` noise seeds on a warmed-up local cluster of 1 and 2 workers."""
+def _seconds_per_run(tasks, bundle) -> float:
+    """In a child process: mean seconds of :func:`~triwheel.orchestration.sweep.execute_run` (the
+    sweep's task, without Dask) over ``tasks``, after one warm-up run."""
+    from .sweep import execute_run
+    execute_run(tasks[0], bundle)
+    t0 = time.perf_counter()
+    for task in tasks:
+        execute_run(task, bundle)
+    return (time.perf_counter() - t0) / len(tasks)
+
+
+def machine_ceiling(spec, fmu_dir, runs) -> dict:
+    """The speedup two plain processes get on this machine: the same runs of the sweep's task, once
+    in one process and once split over two running at the same time (no Dask). Two cores that
+    slow each other down (shared caches, a hypervisor's siblings) cap any scheduler below 2."""
+    import multiprocessing
+    from .sweep import fmu_bundle, make_tasks
+    bundle, base = fmu_bundle(spec.system, fmu_dir)
+    tasks = make_tasks(spec, base, spec.points[:runs])
+    ctx = multiprocessing.get_context("spawn")          # as Dask's workers: nothing inherited
+    with ctx.Pool(1) as pool:
+        alone = pool.apply(_seconds_per_run, (tasks, bundle))
+    half = max(1, len(tasks) // 2)
+    with ctx.Pool(2) as pool:
+        both = pool.starmap(_seconds_per_run, [(tasks[:half], bundle), (tasks[half:] or tasks[:half], bundle)])
+    together = statistics.mean(both)
+    return {"seconds_per_run_alone": alone, "seconds_per_run_two_at_once": together, "speedup": 2 * alone / together}
+
+
+def sweep_throughput(t_end, runs, fmu_dir, work, log=print) -> dict:
+    """Runs per second of one sweep of ``runs`` noise seeds on a warmed-up local cluster of 1 and 2
+    workers, and the ceiling two plain processes reach on this machine (:func:`machine_ceiling`)."""
     from .sweep import local_cluster, run_sweep
     from .sweep_spec import parse_spec
     def spec(n, name):
@@ -152,15 +182,17 @@ def sweep_throughput(t_end, runs, work, log=print) -> dict:
         with local_cluster(workers) as cluster:
             # warm up: every worker imports triwheel and unpacks the FMUs before the clock starts
             run_sweep(spec(workers, "warmup"), Path(work) / f"warmup{workers}", scheduler=cluster.scheduler_address,
-                      plots=False)
+                      fmu_dir=fmu_dir, plots=False)
             t0 = time.perf_counter()
             result = run_sweep(spec(runs, "bench"), Path(work) / f"sweep{workers}",
-                               scheduler=cluster.scheduler_address, plots=False)
+                               scheduler=cluster.scheduler_address, fmu_dir=fmu_dir, plots=False)
             wall = time.perf_counter() - t0
         out[f"{workers}_workers"] = {"runs": runs, "wall_time_s": wall, "runs_per_s": runs / wall,
                                      "failed": result["failed"]}
         log(f"bench: sweep with {workers} worker(s): {runs / wall:.2f} runs/s")
     out["speedup"] = out["2_workers"]["runs_per_s"] / out["1_workers"]["runs_per_s"]
+    out["two_plain_processes"] = machine_ceiling(spec(runs, "ceiling"), fmu_dir, runs)
+    log(f"bench: two plain processes: x{out['two_plain_processes']['speedup']:.2f} (the machine's ceiling)")
     return out
 
 
@@ -182,7 +214,8 @@ def _table(report) -> str:
     if sw:
         lines.append("")
         lines.append(f"sweep of {sw['1_workers']['runs']} runs: {sw['1_workers']['runs_per_s']:.2f} runs/s with 1 worker, "
-                     f"{sw['2_workers']['runs_per_s']:.2f} with 2 (x{sw['speedup']:.2f})")
+                     f"{sw['2_workers']['runs_per_s']:.2f} with 2 (x{sw['speedup']:.2f}); two plain processes "
+                     f"without Dask: x{sw['two_plain_processes']['speedup']:.2f}")
     lines.append("")
     for key, v in report["targets"].items():
         lines.append(f"{key:<36}{v['value']:>8.3f}  target {v['target']:<6} {'met' if v['met'] else 'NOT met'}")
@@ -207,7 +240,7 @@ def run(args) -> int:
         report["targets"]["faster_than_libcosim_and_ecos"] = {
             "value": report["wall_time_s"]["fmu_sampled"]["median"] / fastest, "target": 1.0,
             "met": report["wall_time_s"]["fmu_sampled"]["median"] < fastest}
-        report["sweep_throughput"] = sweep_throughput(t_end, 4 if args.quick else 8, work, log=log)
+        report["sweep_throughput"] = sweep_throughput(t_end, 4 if args.quick else 8, fmu_dir, work, log=log)
         report["targets"]["two_workers_speedup"] = {"value": report["sweep_throughput"]["speedup"], "target": 1.8,
                                                     "met": report["sweep_throughput"]["speedup"] >= 1.8}
         report["bench_wall_time_s"] = time.perf_counter() - t0

@@ -281,20 +281,22 @@ class FmuSlave:
             self._guard("fmi2ExitInitializationMode", self.fmu.exitInitializationMode, self._t)
 
     # The three calls of every step go straight to the FMU's functions (fmpy's wrappers add a
-    # Python layer and a log check per call); a status above warning raises as in _guard.
-    def _fmi(self, call, fn, *args) -> None:
-        seen = len(self.messages)
-        try:
-            status = fn(self._c, *args)
-        except Exception as exc:            # noqa: BLE001 - see _raised
-            self._raised(call, exc)
+    # Python layer and a log check per call); a status above warning raises as in _guard. Each
+    # is written out in full: it runs ~30 000 times in a 45 s run.
+    def _check(self, call, status, seen) -> None:
         if status > fmi2Warning:
             self._fail(call, call, status, self._t, seen)
 
     def _send(self, part, values) -> None:
         vr, nc, buf, pack = part
         pack(buf, 0, *values)
-        self._fmi("fmi2SetReal", self._set_real, vr, nc, buf)
+        seen = len(self.messages)
+        try:
+            status = self._set_real(self._c, vr, nc, buf)
+        except Exception as exc:            # noqa: BLE001 - see _raised
+            self._raised("fmi2SetReal", exc)
+        if status:
+            self._check("fmi2SetReal", status, seen)
 
     def set_inputs(self, values) -> None:
         if self._in_n:
@@ -310,14 +312,26 @@ class FmuSlave:
     def get_outputs(self) -> list:
         if not self._out_n:
             return []
-        self._fmi("fmi2GetReal", self._get_real, self._out_vr, self._out_nc, self._out_buf)
+        seen = len(self.messages)
+        try:
+            status = self._get_real(self._c, self._out_vr, self._out_nc, self._out_buf)
+        except Exception as exc:            # noqa: BLE001 - see _raised
+            self._raised("fmi2GetReal", exc)
+        if status:
+            self._check("fmi2GetReal", status, seen)
         return self._out_view.tolist()
 
     def do_step(self, t: float, h: float) -> None:
         if self._in_init:
             self._leave_init()
         self._t = t
-        self._fmi("fmi2DoStep", self._do_step, c_double(t), c_double(h), fmi2True)
+        seen = len(self.messages)
+        try:
+            status = self._do_step(self._c, c_double(t), c_double(h), fmi2True)
+        except Exception as exc:            # noqa: BLE001 - see _raised
+            self._raised("fmi2DoStep", exc)
+        if status:
+            self._check("fmi2DoStep", status, seen)
         self._t = t + h
 
     def terminate(self) -> None:

@@ -146,21 +146,29 @@ class Master:
         self.busy[i] += perf_counter() - t0
         return out
 
-    def _value(self, i, t):
-        """Slave i's published outputs, fetched now if they changed since they were last read."""
-        if self._stale[i]:
-            vals = self._call(i, "get outputs", t, self.slaves[i].get_outputs)
-            if not isfinite(sum(vals)):              # one C call; NaN and inf propagate through a sum
-                for p in self._connected[i]:         # which one (unconnected outputs may be anything)
-                    if not isfinite(vals[p]):
-                        raise SimulationError(self.names[i], "get outputs", t,
-                                              f"output {self.outputs[i][p]} = {vals[p]!r} is not finite")
-            self.values[i] = vals
-            self._stale[i] = False
-        return self.values[i]
+    def _fetch(self, i, t):
+        """Get slave i's outputs (they changed since last read): timed, checked, published."""
+        get = self.slaves[i].get_outputs
+        c0 = perf_counter()
+        try:
+            vals = get()
+        except SimulationError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - every failure of a slave is reported with its name and time
+            raise SimulationError(self.names[i], "get outputs", t, str(exc)) from exc
+        self.busy[i] += perf_counter() - c0
+        if not isfinite(sum(vals)):                  # one C call; NaN and inf propagate through a sum
+            for p in self._connected[i]:             # which one (unconnected outputs may be anything)
+                if not isfinite(vals[p]):
+                    raise SimulationError(self.names[i], "get outputs", t,
+                                          f"output {self.outputs[i][p]} = {vals[p]!r} is not finite")
+        self.values[i] = vals
+        self._stale[i] = False
+        return vals
 
     def _feed_plan(self, i, k, comm):
-        """What feeding slave i at tick k does: (groups that move, setter, input positions or None for all).
+        """What feeding slave i at tick k does: (groups that move, setter, input positions or None
+        for all, the groups whose values are sent).
 
         A slave with ``set_some_inputs(positions, values)`` is sent only the values that moved
         (none: no call); FMI inputs keep their values until set again, so nothing else changes.
@@ -169,26 +177,13 @@ class Master:
         moves = tuple((g, s, pick) for g, (s, pick, _) in enumerate(groups) if k % comm[s] == 0)
         slave = self.slaves[i]
         if not groups:
-            return (), None, None
+            return (), None, None, ()
         if len(moves) == len(groups) or not hasattr(slave, "set_some_inputs"):
-            return moves, slave.set_inputs, None
+            return moves, slave.set_inputs, None, tuple(range(len(groups)))
         if not moves:
-            return (), None, None
-        return moves, slave.set_some_inputs, tuple(itertools.chain.from_iterable(groups[g][2] for g, _, _ in moves))
-
-    def _feed(self, i, t, plan):
-        """Set slave i's inputs as ``plan`` says: values of start slaves at a communication point move."""
-        moves, setter, positions = plan
-        if setter is None:
-            return
-        held, stale, values = self._held[i], self._stale, self.values
-        for g, s, pick in moves:
-            held[g] = pick(self._value(s, t) if stale[s] else values[s])
-        if positions is None:
-            self._call(i, "set inputs", t, setter, list(itertools.chain.from_iterable(held)))
-        else:
-            self._call(i, "set inputs", t, setter, positions,
-                       list(itertools.chain.from_iterable(held[g] for g, _, _ in moves)))
+            return (), None, None, ()
+        return (moves, slave.set_some_inputs, tuple(itertools.chain.from_iterable(groups[g][2] for g, _, _ in moves)),
+                tuple(g for g, _, _ in moves))
 
     def _schedule(self, k, comm):
         """The work of tick k, the same at every tick of the same phase: [(due slave, its feed plan)]."""
@@ -215,7 +210,22 @@ class Master:
         record = math.gcd(*[o.every for o in observers]) if observers else None
         comm = [math.gcd(c, K) for c in self.communication_factors(record, K)]   # no step past t_end
         self.comm = comm
-        wall0, cpu0 = perf_counter(), process_time()
+        self._wall0, self._cpu0 = perf_counter(), process_time()
+        self._k = 0
+        try:
+            for i in range(len(self.slaves)):               # initialisation in dependency (hierarchy) order
+                self._call(i, "initialize", t0, self.slaves[i].initialize, t0)
+            self._loop(K, comm, record, list(observers), progress)
+        finally:
+            self.stats = RunStats(self._k, dict(zip(self.names, self.steps)), dict(zip(self.names, self.busy)),
+                                  perf_counter() - self._wall0, dict(zip(self.names, self.calls)),
+                                  process_time() - self._cpu0)
+        return self.stats
+
+    def _loop(self, K, comm, record, observers, progress) -> None:
+        """The ticks 0 .. K: feed, record, step. The hot loop: slave calls are timed inline, and an
+        error is named after the call it came from (``doing``)."""
+        h, t0 = self.system.base_step, self.system.start_time
         n = len(self.slaves)
         sampled = self.coupling == "sampled"
         # in sampled mode new inputs change a direct-feedthrough slave's outputs at once ...
@@ -226,37 +236,56 @@ class Master:
         consumers = [{e for e in range(n) for s, _ in self.transfers[e] if s == i} for i in range(n)]
         end_of_step = [not sampled or not feedthrough[i] or any(e < i for e in consumers[i]) for i in range(n)]
         every = max(1, K // 200)
-        k = 0
+        stride = math.gcd(*comm, *([record] if record else []))    # no tick in between has work
+        period = math.lcm(*comm, *([record] if record else []))    # the schedule repeats after it
+        schedules = {}
+        stale, values, held_all, busy = self._stale, self.values, self._held, self.busy
+        steps, calls, factors = self.steps, self.calls, self.factors
+        fetch = self._fetch
+        steppers = [s.do_step for s in self.slaves]
+        clock, chain = perf_counter, itertools.chain.from_iterable
+        # each slave's outputs as of its last communication point: what a row at t_k shows
+        # (a slave that has stepped past t_k has no value for t_k to give)
+        snap = None
+        doing, t = None, t0                                   # (slave, call) under way, for the error
         try:
-            for i in range(n):                               # initialisation in dependency (hierarchy) order
-                self._call(i, "initialize", t0, self.slaves[i].initialize, t0)
-            for i in range(n):
-                self._feed(i, t0, self._feed_plan(i, 0, comm))
-                self._stale[i] = True
-            stride = math.gcd(*comm, *([record] if record else []))    # no tick in between has work
-            period = math.lcm(*comm, *([record] if record else []))    # the schedule repeats after it
-            schedules = {}
-            # each slave's outputs as of its last communication point: what a row at t_k shows
-            # (a slave that has stepped past t_k has no value for t_k to give)
-            snap = list(self.values)
-            stale, values = self._stale, self.values
-            for k in itertools.chain(range(0, K, stride), (K,)):
+            for k in itertools.chain((0,), range(0, K, stride), (K,)):
+                initial = snap is None                        # tick 0 twice: first every input is set
                 t = t0 + k * h
-                schedule = schedules.get(k % period)
-                if schedule is None:
-                    schedule = schedules[k % period] = self._schedule(k, comm)
-                if not sampled:                              # jacobi: everyone reads end-of-step values
-                    for i, (moves, _, _) in schedule:
-                        for _, s, _ in moves:
-                            if stale[s]:
-                                self._value(s, t)
-                for i, plan in schedule:
-                    self._feed(i, t, plan)
-                    if restale[i]:
+                self._k = k
+                if initial:
+                    schedule = [(i, self._feed_plan(i, 0, comm)) for i in range(n)]
+                else:
+                    schedule = schedules.get(k % period)
+                    if schedule is None:
+                        schedule = schedules[k % period] = self._schedule(k, comm)
+                if not sampled and not initial:               # jacobi: everyone reads end-of-step values
+                    for _, (moves, _, _, _) in schedule:
+                        for _, src, _ in moves:
+                            if stale[src]:
+                                fetch(src, t)
+                for i, (moves, setter, positions, sent) in schedule:
+                    held = held_all[i]
+                    for g, src, pick in moves:
+                        held[g] = pick(fetch(src, t) if stale[src] else values[src])
+                    if setter is not None:
+                        vals = held[sent[0]] if len(sent) == 1 else list(chain([held[g] for g in sent]))
+                        doing = (i, "set inputs")
+                        c0 = clock()
+                        if positions is None:
+                            setter(vals)
+                        else:
+                            setter(positions, vals)
+                        busy[i] += clock() - c0
+                        doing = None
+                    if initial or restale[i]:
                         stale[i] = True
+                if initial:
+                    snap = list(values)
+                    continue
                 if record is not None:
                     for i, _ in schedule:
-                        snap[i] = self._value(i, t) if stale[i] else values[i]
+                        snap[i] = fetch(i, t) if stale[i] else values[i]
                     if k % record == 0 or k == K:
                         for obs in observers:
                             if k % obs.every == 0 or k == K:
@@ -264,17 +293,23 @@ class Master:
                 if k == K:
                     break
                 for i, _ in schedule:
-                    self._call(i, "doStep", t, self.slaves[i].do_step, t, comm[i] * h)
-                    self.steps[i] += comm[i] // self.factors[i]
-                    self.calls[i] += 1
+                    doing = (i, "doStep")
+                    c0 = clock()
+                    steppers[i](t, comm[i] * h)
+                    busy[i] += clock() - c0
+                    doing = None
+                    steps[i] += comm[i] // factors[i]
+                    calls[i] += 1
                     if end_of_step[i]:
                         stale[i] = True
                 if progress is not None and k % every < stride:
                     progress(k + stride, K)
-        finally:
-            self.stats = RunStats(k, dict(zip(self.names, self.steps)), dict(zip(self.names, self.busy)),
-                                  perf_counter() - wall0, dict(zip(self.names, self.calls)), process_time() - cpu0)
-        return self.stats
+        except SimulationError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - every failure of a slave is reported with its name and time
+            if doing is None:
+                raise
+            raise SimulationError(self.names[doing[0]], doing[1], t, str(exc)) from exc
 
     def terminate(self) -> None:
         """Terminate and free every slave; the first failure is raised after all were tried."""

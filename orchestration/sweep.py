@@ -136,6 +136,15 @@ def execute_run(task: dict, bundle: dict) -> dict:
             "worker": f"{os.uname().nodename}:{os.getpid()}"}
 
 
+def make_tasks(spec, base, points) -> list:
+    """The task of each of ``points`` (of ``spec``): what :func:`execute_run` takes, ``base`` the
+    system whose FMU sources are bare file names (:func:`fmu_bundle`)."""
+    from .sweep_spec import build_system
+    return [{"index": p.index, "system": build_system(base, {**spec.fixed, **p.values}, spec.t_end),
+             "t_end": spec.t_end, "coupling": spec.coupling, "record_interval": spec.record_interval}
+            for p in points]
+
+
 def worker_probe() -> dict:
     """What a worker runs: checked once per worker before the sweep starts."""
     import triwheel
@@ -263,7 +272,6 @@ def run_sweep(spec, out_dir, *, scheduler=None, workers=None, fmu_dir=None, resu
     if workers is not None and workers < 1:
         raise BadUsageError(f"--workers {workers}: must be >= 1")
     from ..fmus.build import DEFAULT_FMU_DIR, ensure_built
-    from .sweep_spec import build_system
     from .sweep_table import JOURNAL, Table, make_row, read_journal
     out_dir = Path(out_dir)
     try:
@@ -310,9 +318,7 @@ def run_sweep(spec, out_dir, *, scheduler=None, workers=None, fmu_dir=None, resu
             [shared] = client.scatter([bundle], broadcast=True, hash=False)
             tag = digest[:10] + "-" + os.urandom(4).hex()
             points = {p.index: p for p in todo}
-            for p in todo:
-                task = {"index": p.index, "system": build_system(base, {**spec.fixed, **p.values}, spec.t_end),
-                        "t_end": spec.t_end, "coupling": spec.coupling, "record_interval": spec.record_interval}
+            for p, task in zip(todo, make_tasks(spec, base, todo)):
                 future = client.submit(execute_run, task, shared, key=f"triwheel-run-{tag}-{p.index}",
                                        priority=-p.index, pure=False)
                 pending[future.key] = (future, p.index)
