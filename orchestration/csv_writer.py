@@ -8,6 +8,7 @@ and it formats on a core of its own while the co-simulation runs. Ctrl-C does no
 (own session): the recorder closes its input and it finishes the file.
 """
 
+import os
 import sys
 from array import array
 
@@ -55,4 +56,6 @@ def main(argv) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv))
+    code = main(sys.argv)
+    sys.stderr.flush()
+    os._exit(code)        # the file is closed: no interpreter teardown for the recorder to wait for
