@@ -15,6 +15,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from ..components.errors import TriwheelError
 from .errors import BadUsageError
 from .run import run_system
 from .scenario import section_v_system
@@ -27,6 +28,17 @@ TARGETS = {"fmu_sampled_over_in_process": 1.2, "master_overhead_fraction": 0.10,
            "in_process_realtime_factor": 60.0, "fmu_sampled_realtime_factor": 50.0}
 #: jacobi needs a softer steering gain to stay stable (docs/coupling.md).
 JACOBI_OVERRIDES = {"DynamicController": {"K_s2": 5.0}}
+
+
+class MeasurementFailed(TriwheelError):
+    """A run the bench measures failed: no number for it (exit 1, not a usage error).
+
+    ``partial``: what the failed section had measured before (kept in the JSON).
+    """
+
+    def __init__(self, message, partial=None):
+        super().__init__(message)
+        self.partial = partial or {}
 
 
 def add_arguments(parser):
@@ -70,7 +82,7 @@ def _one(system, t_end, coupling, in_process, fmu_dir, work):
                         progress=False)
     s = result.summary
     if s["status"] != "ok":
-        raise BadUsageError(f"bench: {coupling} {'in-process' if in_process else 'FMU'} run failed: {s['error']}")
+        raise MeasurementFailed(f"{coupling} {'in-process' if in_process else 'FMU'} run failed: {s['error']}")
     return s
 
 
@@ -82,9 +94,14 @@ def measure(t_end, repeat, fmu_dir, work, log=print) -> dict:
             ("fmu_jacobi", system.with_parameters(JACOBI_OVERRIDES), "jacobi", False),
             ("in_process_jacobi", system.with_parameters(JACOBI_OVERRIDES), "jacobi", True)]
     # interleaved (A B C D A B C D ...): a machine that slows down for a while slows every kind alike
-    for _ in range(repeat):
-        for name, sys_, coupling, in_process in plan:
-            runs.setdefault(name, []).append(_one(sys_, t_end, coupling, in_process, fmu_dir, work))
+    try:
+        for _ in range(repeat):
+            for name, sys_, coupling, in_process in plan:
+                summary = _one(sys_, t_end, coupling, in_process, fmu_dir, work)
+                runs.setdefault(name, []).append(summary)
+    except MeasurementFailed as exc:
+        raise MeasurementFailed(str(exc), {"completed_runs_wall_time_s": {
+            name: [_wall(r) for r in rs] for name, rs in runs.items()}}) from None
     for name in runs:
         log(f"bench: {name}: median {statistics.median(_wall(r) for r in runs[name]):.3f} s")
     res = {name: _stats([_wall(r) for r in rs]) for name, rs in runs.items()}
@@ -133,7 +150,7 @@ def engines(t_end, repeat, fmu_dir, work, log=print) -> dict:
             proc = subprocess.run([sys.executable, str(bundle.runner), engine, "--system", str(bundle.ssp),
                                    "--t-end", repr(t_end), "--out", str(res)], capture_output=True, text=True)
             if proc.returncode != 0:
-                raise BadUsageError(f"bench: {engine} run failed: {proc.stderr.strip()[-300:]}")
+                raise MeasurementFailed(f"{engine} run failed: {proc.stderr.strip()[-300:]}")
             walls.append(json.loads((res / "summary.json").read_text())["wall_time_s"])
         out[engine] = _stats(walls)
         log(f"bench: {engine}: median {out[engine]['median']:.3f} s")
@@ -147,7 +164,9 @@ def _seconds_per_run(tasks, bundle) -> float:
     execute_run(tasks[0], bundle)
     t0 = time.perf_counter()
     for task in tasks:
-        execute_run(task, bundle)
+        summary = execute_run(task, bundle)["summary"]
+        if summary["status"] != "ok":
+            raise RuntimeError(f"run {task['index']}: {summary['error']}")
     return (time.perf_counter() - t0) / len(tasks)
 
 
@@ -160,11 +179,14 @@ def machine_ceiling(spec, fmu_dir, runs) -> dict:
     bundle, base = fmu_bundle(spec.system, fmu_dir)
     tasks = make_tasks(spec, base, spec.points[:runs])
     ctx = multiprocessing.get_context("spawn")          # as Dask's workers: nothing inherited
-    with ctx.Pool(1) as pool:
-        alone = pool.apply(_seconds_per_run, (tasks, bundle))
     half = max(1, len(tasks) // 2)
-    with ctx.Pool(2) as pool:
-        both = pool.starmap(_seconds_per_run, [(tasks[:half], bundle), (tasks[half:] or tasks[:half], bundle)])
+    try:
+        with ctx.Pool(1) as pool:
+            alone = pool.apply(_seconds_per_run, (tasks, bundle))
+        with ctx.Pool(2) as pool:
+            both = pool.starmap(_seconds_per_run, [(tasks[:half], bundle), (tasks[half:] or tasks[:half], bundle)])
+    except RuntimeError as exc:
+        raise MeasurementFailed(f"two plain processes: {exc}") from None
     together = statistics.mean(both)
     return {"seconds_per_run_alone": alone, "seconds_per_run_two_at_once": together, "speedup": 2 * alone / together}
 
@@ -187,6 +209,9 @@ def sweep_throughput(t_end, runs, fmu_dir, work, log=print) -> dict:
             result = run_sweep(spec(runs, "bench"), Path(work) / f"sweep{workers}",
                                scheduler=cluster.scheduler_address, fmu_dir=fmu_dir, plots=False)
             wall = time.perf_counter() - t0
+        if result["failed"]:
+            raise MeasurementFailed(f"sweep with {workers} worker(s): {result['failed']} of {runs} runs failed "
+                                    f"(first: {next(r['error'] for r in result['rows'] if r['status'] != 'ok')})")
         out[f"{workers}_workers"] = {"runs": runs, "wall_time_s": wall, "runs_per_s": runs / wall,
                                      "failed": result["failed"]}
         log(f"bench: sweep with {workers} worker(s): {runs / wall:.2f} runs/s")
@@ -226,6 +251,7 @@ def run(args) -> int:
     if args.repeat < 3:
         raise BadUsageError(f"--repeat {args.repeat}: at least 3 runs per measurement")
     t_end = QUICK_T_END if args.quick else section_v_system().stop_time
+    report = {}
     with tempfile.TemporaryDirectory(prefix="triwheel-bench-") as work:
         fmu_dir = args.fmu_dir
         if fmu_dir is None:
@@ -234,17 +260,31 @@ def run(args) -> int:
             build_all(fmu_dir, log=None)
         t0 = time.perf_counter()
         log = lambda m: print(m, file=sys.stderr)  # noqa: E731
-        report = measure(t_end, args.repeat, fmu_dir, work, log=log)
-        report["engines"] = engines(t_end, args.repeat, fmu_dir, work, log=log)
-        fastest = min(v["median"] for v in report["engines"].values())
-        report["targets"]["faster_than_libcosim_and_ecos"] = {
-            "value": report["wall_time_s"]["fmu_sampled"]["median"] / fastest, "target": 1.0,
-            "met": report["wall_time_s"]["fmu_sampled"]["median"] < fastest}
-        report["sweep_throughput"] = sweep_throughput(t_end, 4 if args.quick else 8, fmu_dir, work, log=log)
-        report["targets"]["two_workers_speedup"] = {"value": report["sweep_throughput"]["speedup"], "target": 1.8,
-                                                    "met": report["sweep_throughput"]["speedup"] >= 1.8}
+        try:
+            _measure_all(report, t_end, args, fmu_dir, work, log)
+        except MeasurementFailed as exc:
+            # what was measured before the failure is kept (--out), without the table of targets
+            report.update(exc.partial)
+            report["error"] = str(exc)
+            if args.out:
+                args.out.write_text(json.dumps(report, indent=2) + "\n")
+            print(f"triwheel: bench: {exc}" + (f" (measured so far: {args.out})" if args.out else ""), file=sys.stderr)
+            return 1
         report["bench_wall_time_s"] = time.perf_counter() - t0
     print(_table(report))
     if args.out:
         args.out.write_text(json.dumps(report, indent=2) + "\n")
     return 0
+
+
+def _measure_all(report, t_end, args, fmu_dir, work, log) -> None:
+    """Fill ``report`` section by section (a failure leaves the sections measured before it)."""
+    report.update(measure(t_end, args.repeat, fmu_dir, work, log=log))
+    report["engines"] = engines(t_end, args.repeat, fmu_dir, work, log=log)
+    fastest = min(v["median"] for v in report["engines"].values())
+    report["targets"]["faster_than_libcosim_and_ecos"] = {
+        "value": report["wall_time_s"]["fmu_sampled"]["median"] / fastest, "target": 1.0,
+        "met": report["wall_time_s"]["fmu_sampled"]["median"] < fastest}
+    report["sweep_throughput"] = sweep_throughput(t_end, 4 if args.quick else 8, fmu_dir, work, log=log)
+    report["targets"]["two_workers_speedup"] = {"value": report["sweep_throughput"]["speedup"], "target": 1.8,
+                                                "met": report["sweep_throughput"]["speedup"] >= 1.8}

@@ -27,3 +27,23 @@ def test_bench_quick_writes_json(fmu_dir, tmp_path, capsys):
 def test_bench_refuses_fewer_than_three_runs(capsys):
     assert main(["bench", "--quick", "--repeat", "2"]) == 2
     assert "at least 3 runs" in capsys.readouterr().err
+
+
+def test_a_failed_run_exits_1_and_keeps_what_was_measured(fmu_dir, tmp_path, monkeypatch, capsys):
+    from triwheel.orchestration.fmu_slave import FmuSlave
+    real = FmuSlave.do_step
+
+    def failing(self, t, h):                  # an FMU that fails 1 s into every run
+        if t >= 1.0:
+            raise RuntimeError("injected fault")
+        real(self, t, h)
+    monkeypatch.setattr(FmuSlave, "do_step", failing)
+    out = tmp_path / "bench.json"
+    assert main(["bench", "--quick", "--fmu-dir", str(fmu_dir), "--out", str(out)]) == 1    # not 2: no usage error
+    err = capsys.readouterr().err
+    assert "sampled FMU run failed" in err and "injected fault" in err and str(out) in err
+    report = json.loads(out.read_text())
+    assert "injected fault" in report["error"] and "targets" not in report
+    # the in-process run before the failed FMU run is kept
+    assert list(report["completed_runs_wall_time_s"]) == ["in_process"]
+    assert len(report["completed_runs_wall_time_s"]["in_process"]) == 1
