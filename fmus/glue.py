@@ -44,6 +44,7 @@ class ComponentSlave(Fmi2Slave):
         cls = COMPONENT_CLASSES[self.kind]
         self._cls = cls
         self._params = {s.name: s.default for s in PARAMETERS[self.kind]}
+        self._tunable = {s.name: s.tunable for s in PARAMETERS[self.kind]}
         self._inputs = {name: 0.0 for name in cls.inputs}
         self._component = None
         self._fresh = False
@@ -74,6 +75,11 @@ class ComponentSlave(Fmi2Slave):
 
     # -- values ----------------------------------------------------------------
     def _set_parameter(self, name, value):
+        if self._initialized and not self._tunable[name]:
+            # FMI 2.0: a fixed parameter is set before fmi2ExitInitializationMode only (pythonfmu
+            # makes this raise fmi2Fatal; it has no fmi2Error). Rebuilding would change the model mid-run.
+            raise TriwheelError(f"{self.kind}: parameter {name} is fixed: it can only be set before "
+                                f"initialization ends (got {value!r} during the run)")
         self._params[name] = value
         if self._initialized:                  # a tunable parameter changed during the run
             self._retune()

@@ -11,7 +11,7 @@ from fmpy.validation import validate_fmu
 from datetime import datetime
 from pathlib import Path
 
-from ..components.configure import PARAMETERS
+from ..components.configure import PARAMETERS, defaults
 from ..components.errors import TriwheelError
 from ..fmus.build import DEFAULT_FMU_DIR, FMUS, build_all, ensure_built
 from .errors import BadUsageError
@@ -123,12 +123,24 @@ def _cmd_run(args):
         for warning in validate_system(system, connectors, fmu_dir, check_fmus=False):
             _note(f"warning: {warning}")
     system = system.with_parameters(_overrides(args, system, _parameter_types(system, args.in_process, fmu_dir)))
+    if args.seed is not None and not _noise_on(system):
+        _note(f"warning: --seed {args.seed} has no effect: sensor noise is off (add --noise)")
     out = args.out or Path("results") / f"{system.name}-{datetime.now():%Y%m%d-%H%M%S}"
     result = run_system(system, out, t_end=args.t_end, coupling=args.coupling, in_process=args.in_process,
                         fmu_dir=fmu_dir, record_interval=args.record_interval, progress=not args.no_progress,
                         coalesce=not args.no_coalesce)
     _print_summary(result)
     return EXIT_OK if result.exit_code == 0 else EXIT_FAILED
+
+
+def _noise_on(system) -> bool:
+    """True if the compensator's sensor noise is on (bound in the system, or its default)."""
+    comp, param = NOISE_PARAMETER
+    for c in system.components:
+        if c.name == comp:
+            default = defaults(c.kind).get(param, False) if c.kind in PARAMETERS else False
+            return bool(c.parameters.get(param, default))
+    return False
 
 
 def _note(text):

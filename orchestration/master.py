@@ -240,7 +240,9 @@ class Master:
         period = math.lcm(*comm, *([record] if record else []))    # the schedule repeats after it
         schedules = {}
         stale, values, held_all, busy = self._stale, self.values, self._held, self.busy
-        steps, calls, factors = self.steps, self.calls, self.factors
+        steps, calls = self.steps, self.calls
+        step_size = [c * h for c in comm]                             # of each doStep call
+        own_steps = [c // f for c, f in zip(comm, self.factors)]       # own steps in each call
         fetch = self._fetch
         steppers = [s.do_step for s in self.slaves]
         clock, chain = perf_counter, itertools.chain.from_iterable
@@ -295,10 +297,10 @@ class Master:
                 for i, _ in schedule:
                     doing = (i, "doStep")
                     c0 = clock()
-                    steppers[i](t, comm[i] * h)
+                    steppers[i](t, step_size[i])
                     busy[i] += clock() - c0
                     doing = None
-                    steps[i] += comm[i] // factors[i]
+                    steps[i] += own_steps[i]
                     calls[i] += 1
                     if end_of_step[i]:
                         stale[i] = True

@@ -83,6 +83,10 @@ DISTRIBUTIONS = {"uniform": ("low", "high"), "loguniform": ("low", "high"), "nor
                  "integers": ("low", "high")}
 #: Relative tolerance for "this range's stop lies on its grid".
 RANGE_TOLERANCE = 1e-9
+#: Relative tolerance of "a rate's period is a whole number of base steps": looser than a step's
+#: (system.STEP_RATIO_TOLERANCE, 1e-9) because a rate is typed in Hz, e.g. 33.33333 for 30 ms,
+#: and the period is then snapped to the whole number of base steps (build_system).
+RATE_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -208,7 +212,7 @@ def _check_rate(name, value, system, where):
         _fail(where, f"{value!r} Hz must be > 0")
     period, base = 1.0 / value, system.base_step
     n = round(period / base)
-    if n < 1 or abs(n * base - period) > 1e-6 * period:
+    if n < 1 or abs(n * base - period) > RATE_TOLERANCE * period:
         _fail(where, f"{value!r} Hz gives a {comp} step of {period!r} s, not a whole multiple of the "
                      f"{base!r} s base step")
 

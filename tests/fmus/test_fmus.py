@@ -216,3 +216,19 @@ def test_state_restores_inputs_and_internal_state(fmu_dir, model, inputs, step):
     assert fmu.get(outs) == first
     fmu.fmu.freeFMUstate(saved)
     fmu.close()
+
+
+def test_a_fixed_parameter_cannot_change_during_the_run(fmu_dir):
+    from triwheel.orchestration.fmu_slave import FmuSlave
+    slave = FmuSlave("Plant", fmu_dir / "Plant.fmu", {})
+    slave.bind(["tau1"], ["x_r"])
+    slave.initialize(0.0)
+    slave.do_step(0.0, 0.001)
+    vr = slave.variables["m_p"].valueReference
+    with pytest.raises(FMICallException) as info:
+        slave.fmu.setReal([vr], [40.0])
+    assert info.value.status == 4                          # fmi2Fatal (pythonfmu 0.7.0 has no fmi2Error)
+    assert any("parameter m_p is fixed: it can only be set before initialization ends (got 40.0" in m
+               for _, m in slave.messages), slave.messages
+    slave._fatal = True                                    # the instance must not be freed after fmi2Fatal
+    slave.terminate()

@@ -15,7 +15,14 @@ def test_run_in_process_short(tmp_path, capsys):
     assert params["DynamicController"]["K_s1"] == 12.0
     assert params["KinematicCompensator"]["noise"] is True and params["KinematicCompensator"]["seed"] == 3
     assert json.loads((tmp_path / "summary.json").read_text())["t_reached_s"] == pytest.approx(2.0)
-    assert "position error final" in capsys.readouterr().out
+    captured = capsys.readouterr()
+    assert "position error final" in captured.out and "has no effect" not in captured.err
+
+
+def test_seed_without_noise_is_warned_about(tmp_path, capsys):
+    code = main(["run", "--in-process", "--t-end", "0.5", "--out", str(tmp_path), "--no-progress", "--seed", "3"])
+    assert code == 0
+    assert "warning: --seed 3 has no effect: sensor noise is off (add --noise)" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("argv,message", [
