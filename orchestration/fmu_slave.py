@@ -6,15 +6,19 @@ extraction, parameter start values by type, preallocated value buffers, the
 FMU's log messages attached to every error.
 """
 
+import atexit
 import ctypes
-from ctypes import c_double
+import hashlib
 import itertools
+import os
 import re
 import shutil
 import struct
 import sys
 import tempfile
 import zipfile
+from ctypes import c_double
+from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree as ET
 
@@ -25,6 +29,7 @@ from fmpy.fmi2 import (FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2C
 from fmpy.logging import addLoggerProxy
 
 from .errors import BadSystemError, SimulationError
+from .scratch import scratch_dir
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 
@@ -78,6 +83,53 @@ def _declares_step_invariance(path: Path) -> bool:
     with zipfile.ZipFile(path) as zf:
         root = ET.fromstring(zf.read("modelDescription.xml"))
     return root.find("VendorAnnotations/Tool[@name='triwheel']/StepInvariant") is not None
+
+
+@dataclass(frozen=True)
+class _Unpacked:
+    """An FMU file read and extracted once per process (keyed by its content)."""
+
+    md: object                 # fmpy ModelDescription, checked by describe()
+    step_invariant: bool
+    folder: str                # the extraction, removed at exit
+
+
+_UNPACKED = {}
+
+
+def _unpack(path: Path) -> _Unpacked:
+    """The FMU at ``path``, described, checked and extracted, from this process's cache if its
+    content was seen before (a sweep instantiates the same three FMUs for every run)."""
+    digest = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+    cached = _UNPACKED.get(digest)
+    if cached is not None and os.path.isdir(cached.folder):
+        return cached
+    md = describe(path)
+    folder = tempfile.mkdtemp(prefix="triwheel_fmu_", dir=scratch_dir())
+    atexit.register(shutil.rmtree, folder, True)
+    from fmpy import extract
+    extract(str(path), folder)
+    cached = _UNPACKED[digest] = _Unpacked(md, _declares_step_invariance(path), folder)
+    return cached
+
+
+def _instance_folder(unpacked: _Unpacked, name: str) -> str:
+    """A folder of the FMU for one instance: its own copy of ``binaries`` (pythonfmu keeps static
+    state per loaded library, so each instance loads its own file) and links to the rest of the
+    shared extraction; a full copy where links cannot be made."""
+    folder = tempfile.mkdtemp(prefix=f"triwheel_{name}_")
+    try:
+        for entry in os.listdir(unpacked.folder):
+            src, dst = os.path.join(unpacked.folder, entry), os.path.join(folder, entry)
+            if entry == "binaries":
+                shutil.copytree(src, dst)
+            else:
+                os.symlink(src, dst, target_is_directory=os.path.isdir(src))
+    except OSError:                     # e.g. Windows without the symlink privilege
+        shutil.rmtree(folder, ignore_errors=True)
+        folder = tempfile.mkdtemp(prefix=f"triwheel_{name}_")
+        shutil.copytree(unpacked.folder, folder, dirs_exist_ok=True)
+    return folder
 
 
 def resolve_fmu(component, system, fmu_dir=None) -> Path:
@@ -152,9 +204,10 @@ class FmuSlave:
 
     def __init__(self, name: str, path: Path, parameters: dict):
         self.name, self.path = name, Path(path)
-        self.md = describe(self.path)
+        unpacked = _unpack(self.path)
+        self.md = unpacked.md
         self.variables = {v.name: v for v in self.md.modelVariables}
-        self.step_invariant = _declares_step_invariance(self.path)
+        self.step_invariant = unpacked.step_invariant
         self.input_names = tuple(v.name for v in self.md.modelVariables if v.causality == "input")
         self.output_names = tuple(v.name for v in self.md.modelVariables if v.causality == "output")
         self.parameters = dict(parameters)
@@ -166,9 +219,7 @@ class FmuSlave:
             var = self.variables.get(pname)
             if var is None or var.causality != "parameter":
                 raise BadSystemError(f"component {name}: {self.path.name} has no parameter {pname!r}")
-        self._unzipdir = tempfile.mkdtemp(prefix=f"triwheel_{name}_")
-        from fmpy import extract
-        extract(str(self.path), self._unzipdir)
+        self._unzipdir = _instance_folder(unpacked, name)
         self._route = next(_ROUTE_IDS)
         _ROUTES[self._route] = self.messages
         self._callbacks = fmi2CallbackFunctions()

@@ -24,6 +24,7 @@ from pathlib import Path
 from ..components.errors import TriwheelError
 from .errors import BadUsageError
 from .run import run_system
+from .scratch import scratch_dir
 
 HELP = "run a sweep (Monte-Carlo, gains, rates) of FMU co-simulations on Dask"
 EXIT_OK, EXIT_SOME_FAILED = 0, 1
@@ -58,15 +59,6 @@ _RUN_LOCK = threading.Lock()
 _FMU_DIRS = {}
 
 
-def _scratch() -> Path:
-    """The worker's own scratch folder (removed with the worker), or the temp folder."""
-    try:
-        from distributed import get_worker
-        return Path(get_worker().local_directory)
-    except (ImportError, ValueError):
-        return Path(tempfile.gettempdir())
-
-
 def fmu_bundle(system, fmu_dir) -> tuple:
     """(bundle, system): the FMU files the client would load for ``system``, as
     {"digest", "files": {file name: bytes}}, and the system with each source reduced to its
@@ -92,7 +84,7 @@ def materialize(bundle: dict) -> Path:
     digest = bundle["digest"]
     if digest in _FMU_DIRS and _FMU_DIRS[digest].is_dir():
         return _FMU_DIRS[digest]
-    final = _scratch() / f"triwheel-fmus-{digest[:16]}"
+    final = scratch_dir() / f"triwheel-fmus-{digest[:16]}"
     if not final.is_dir():
         tmp = Path(tempfile.mkdtemp(prefix="triwheel-fmus-", dir=final.parent))
         for name, data in bundle["files"].items():
@@ -117,7 +109,7 @@ def execute_run(task: dict, bundle: dict) -> dict:
         system = task["system"]     # sources are bare file names: point them into this worker's folder
         task = {**task, "system": replace(system, components=tuple(
             replace(c, source=str(fmu_dir / Path(c.source).name)) for c in system.components))}
-        tmp = Path(tempfile.mkdtemp(prefix=f"triwheel-run{task['index']}-", dir=_scratch()))
+        tmp = Path(tempfile.mkdtemp(prefix=f"triwheel-run{task['index']}-", dir=scratch_dir()))
         try:
             try:
                 # no Fig. 6 and 7 and no results.csv: the run folder is temporary (KEPT_FILES come
