@@ -134,6 +134,9 @@ def measure(t_end, repeat, fmu_dir, work, log=print) -> dict:
                                                "record_interval_s": 0.01, "jacobi_overrides": JACOBI_OVERRIDES},
             "wall_time_s": res, "master_overhead_s": _stats(overhead), "master_algorithm_s": _stats(algorithm),
             "per_fmu_step": per_step,
+            # each FMU run over the in-process run just before it (interleaved): the ratio's spread
+            "pair_ratios": {"fmu_sampled_over_in_process": [_wall(f) / _wall(i) for f, i in
+                                                            zip(runs["fmu_sampled"], runs["in_process"])]},
             "ratios": ratios, "targets": targets}
 
 

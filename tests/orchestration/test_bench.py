@@ -19,6 +19,10 @@ def test_bench_quick_writes_json(fmu_dir, tmp_path, capsys):
     assert set(report["per_fmu_step"]) == {"Plant", "DynamicController", "KinematicCompensator"}
     assert report["per_fmu_step"]["Plant"]["do_step_calls"] == 200          # 2 s coalesced to 10 ms steps
     assert set(report["targets"]) >= {"fmu_sampled_over_in_process", "master_overhead_fraction"}
+    assert len(report["pair_ratios"]["fmu_sampled_over_in_process"]) == 3
+    ceiling = report["sweep_throughput"]["two_plain_processes"]
+    assert ceiling["seconds_per_run_alone"] > 0 and ceiling["speedup"] == pytest.approx(
+        2 * ceiling["seconds_per_run_alone"] / ceiling["seconds_per_run_two_at_once"])
     assert all(isinstance(t["met"], bool) for t in report["targets"].values())
     assert report["machine"]["cores"] >= 1 and report["scenario"]["t_end_s"] == 2.0
     assert "fmu_sampled_over_in_process" in capsys.readouterr().out
