@@ -117,7 +117,7 @@ def _instance_folder(unpacked: _Unpacked, name: str) -> str:
     """A folder of the FMU for one instance: its own copy of ``binaries`` (pythonfmu keeps static
     state per loaded library, so each instance loads its own file) and links to the rest of the
     shared extraction; a full copy where links cannot be made."""
-    folder = tempfile.mkdtemp(prefix=f"triwheel_{name}_")
+    folder = tempfile.mkdtemp(prefix=f"triwheel_{name}_", dir=scratch_dir())
     try:
         for entry in os.listdir(unpacked.folder):
             src, dst = os.path.join(unpacked.folder, entry), os.path.join(folder, entry)
@@ -127,7 +127,7 @@ def _instance_folder(unpacked: _Unpacked, name: str) -> str:
                 os.symlink(src, dst, target_is_directory=os.path.isdir(src))
     except OSError:                     # e.g. Windows without the symlink privilege
         shutil.rmtree(folder, ignore_errors=True)
-        folder = tempfile.mkdtemp(prefix=f"triwheel_{name}_")
+        folder = tempfile.mkdtemp(prefix=f"triwheel_{name}_", dir=scratch_dir())
         shutil.copytree(unpacked.folder, folder, dirs_exist_ok=True)
     return folder
 

@@ -210,16 +210,15 @@ class Master:
         record = math.gcd(*[o.every for o in observers]) if observers else None
         comm = [math.gcd(c, K) for c in self.communication_factors(record, K)]   # no step past t_end
         self.comm = comm
-        self._wall0, self._cpu0 = perf_counter(), process_time()
-        self._k = 0
+        wall0, cpu0 = perf_counter(), process_time()
+        self._k = 0                                         # the tick under way (set by _loop)
         try:
             for i in range(len(self.slaves)):               # initialisation in dependency (hierarchy) order
                 self._call(i, "initialize", t0, self.slaves[i].initialize, t0)
             self._loop(K, comm, record, list(observers), progress)
         finally:
             self.stats = RunStats(self._k, dict(zip(self.names, self.steps)), dict(zip(self.names, self.busy)),
-                                  perf_counter() - self._wall0, dict(zip(self.names, self.calls)),
-                                  process_time() - self._cpu0)
+                                  perf_counter() - wall0, dict(zip(self.names, self.calls)), process_time() - cpu0)
         return self.stats
 
     def _loop(self, K, comm, record, observers, progress) -> None:
@@ -252,7 +251,7 @@ class Master:
         doing, t = None, t0                                   # (slave, call) under way, for the error
         try:
             for k in itertools.chain((0,), range(0, K, stride), (K,)):
-                initial = snap is None                        # tick 0 twice: first every input is set
+                initial = snap is None      # tick 0 is visited twice: first to set every input, then as a tick
                 t = t0 + k * h
                 self._k = k
                 if initial:
