@@ -318,6 +318,7 @@ class FmuSlave:
         self._out_view = memoryview(self._out_buf).cast("B").cast("d")[:len(outputs)]
         self._set_real, self._get_real, self._do_step = _step_functions(self.fmu, self.md)
         self._c = ctypes.c_void_p(self.fmu.component)
+        self._step_args = (c_double(), c_double())    # currentCommunicationPoint, communicationStepSize
         self._out_nc = ctypes.c_size_t(self._out_n)
 
     def initialize(self, start_time: float) -> None:
@@ -377,8 +378,10 @@ class FmuSlave:
             self._leave_init()
         self._t = t
         seen = len(self.messages)
+        ct, ch = self._step_args                  # reused: setting .value costs a quarter of a new c_double
+        ct.value, ch.value = t, h
         try:
-            status = self._do_step(self._c, c_double(t), c_double(h), fmi2True)
+            status = self._do_step(self._c, ct, ch, fmi2True)
         except Exception as exc:            # noqa: BLE001 - see _raised
             self._raised("fmi2DoStep", exc)
         if status:
