@@ -173,6 +173,18 @@ def _seconds_per_run(tasks, bundle) -> float:
     return (time.perf_counter() - t0) / len(tasks)
 
 
+def _in_processes(ctx, arguments) -> list:
+    """:func:`_seconds_per_run` of each of ``arguments``, all at once, one process each. The pool
+    is closed and joined, not terminated: its processes exit normally and remove their FMU
+    extractions (a terminated one leaves them in the temp folder)."""
+    pool = ctx.Pool(len(arguments))
+    try:
+        return pool.starmap(_seconds_per_run, arguments)
+    finally:
+        pool.close()
+        pool.join()
+
+
 def machine_ceiling(spec, fmu_dir, runs) -> dict:
     """The speedup two plain processes get on this machine: the same runs of the sweep's task, once
     in one process and once split over two running at the same time (no Dask). Two cores that
@@ -184,10 +196,8 @@ def machine_ceiling(spec, fmu_dir, runs) -> dict:
     ctx = multiprocessing.get_context("spawn")          # as Dask's workers: nothing inherited
     half = max(1, len(tasks) // 2)
     try:
-        with ctx.Pool(1) as pool:
-            alone = pool.apply(_seconds_per_run, (tasks, bundle))
-        with ctx.Pool(2) as pool:
-            both = pool.starmap(_seconds_per_run, [(tasks[:half], bundle), (tasks[half:] or tasks[:half], bundle)])
+        (alone,) = _in_processes(ctx, [(tasks, bundle)])
+        both = _in_processes(ctx, [(tasks[:half], bundle), (tasks[half:] or tasks[:half], bundle)])
     except RuntimeError as exc:
         raise MeasurementFailed(f"two plain processes: {exc}") from None
     together = statistics.mean(both)
