@@ -333,22 +333,21 @@ class FmuSlave:
             self._guard("fmi2ExitInitializationMode", self.fmu.exitInitializationMode, self._t)
 
     # The three calls of every step go straight to the FMU's functions (fmpy's wrappers add a
-    # Python layer and a log check per call); a status above warning raises as in _guard. Each
-    # is written out in full: it runs ~30 000 times in a 45 s run.
-    def _check(self, call, status, seen) -> None:
+    # Python layer and a log check per call); a status above warning raises as in _guard. They
+    # run ~30 000 times in a 45 s run: one helper of fixed arity (no *args tuple per call).
+    def _fmi(self, call, fn, a, b, c) -> None:
+        seen = len(self.messages)
+        try:
+            status = fn(self._c, a, b, c)
+        except Exception as exc:            # noqa: BLE001 - see _raised
+            self._raised(call, exc)
         if status > fmi2Warning:
             self._fail(call, call, status, self._t, seen)
 
     def _send(self, part, values) -> None:
         vr, nc, buf, pack = part
         pack(buf, 0, *values)
-        seen = len(self.messages)
-        try:
-            status = self._set_real(self._c, vr, nc, buf)
-        except Exception as exc:            # noqa: BLE001 - see _raised
-            self._raised("fmi2SetReal", exc)
-        if status:
-            self._check("fmi2SetReal", status, seen)
+        self._fmi("fmi2SetReal", self._set_real, vr, nc, buf)
 
     def set_inputs(self, values) -> None:
         if self._in_n:
@@ -364,28 +363,16 @@ class FmuSlave:
     def get_outputs(self) -> list:
         if not self._out_n:
             return []
-        seen = len(self.messages)
-        try:
-            status = self._get_real(self._c, self._out_vr, self._out_nc, self._out_buf)
-        except Exception as exc:            # noqa: BLE001 - see _raised
-            self._raised("fmi2GetReal", exc)
-        if status:
-            self._check("fmi2GetReal", status, seen)
+        self._fmi("fmi2GetReal", self._get_real, self._out_vr, self._out_nc, self._out_buf)
         return self._out_view.tolist()
 
     def do_step(self, t: float, h: float) -> None:
         if self._in_init:
             self._leave_init()
         self._t = t
-        seen = len(self.messages)
         ct, ch = self._step_args                  # reused: setting .value costs a quarter of a new c_double
         ct.value, ch.value = t, h
-        try:
-            status = self._do_step(self._c, ct, ch, fmi2True)
-        except Exception as exc:            # noqa: BLE001 - see _raised
-            self._raised("fmi2DoStep", exc)
-        if status:
-            self._check("fmi2DoStep", status, seen)
+        self._fmi("fmi2DoStep", self._do_step, ct, ch, fmi2True)
         self._t = t + h
 
     def terminate(self) -> None:
