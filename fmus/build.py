@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..components.errors import TriwheelError
+from . import front
 
 #: Where ``triwheel build`` and ``triwheel run`` put the FMUs unless told otherwise (relative to the cwd).
 DEFAULT_FMU_DIR = Path("build") / "fmus"
@@ -51,7 +52,8 @@ def _components_dir() -> Path:
 def _sources():
     comp = _components_dir()
     files = sorted(p for p in comp.rglob("*") if p.is_file() and "__pycache__" not in p.parts)
-    files += sorted(_HERE / name for name in ["__init__.py", "glue.py", "build.py"] + [f.script for f in FMUS])
+    files += sorted(_HERE / name for name in ["__init__.py", "glue.py", "build.py", "front.py"] + [f.script for f in FMUS])
+    files.append(front.SOURCE)
     return comp, files
 
 
@@ -77,8 +79,12 @@ def _stage_package(root: Path, spec: FmuSpec, package: str) -> Path:
     return pkg
 
 
-def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
-    """Build one FMU into ``out_dir`` (in a child process) and return its path.
+#: How the child process that builds an FMU reports on the C front (fmus/front.py).
+_FRONT_REPORT = "triwheel-front:"
+
+
+def build_fmu(spec: FmuSpec, out_dir: Path) -> tuple:
+    """Build one FMU into ``out_dir`` (in a child process): (its path, '' or why the C front is not in it).
 
     pythonfmu imports the slave script to write the model description; doing that in
     a child keeps those modules (whose files are deleted after the build) out of this
@@ -94,7 +100,15 @@ def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
     if proc.returncode != 0:
         last = (proc.stderr.strip().splitlines() or ["no message"])[-1]
         raise BuildError(f"building {spec.model}.fmu in {out_dir} failed: {last}")
-    return out_dir / f"{spec.model}.fmu"
+    return out_dir / f"{spec.model}.fmu", _front_report(proc.stdout)
+
+
+def _front_report(stdout: str) -> str:
+    """'' if the child put the C front into the FMU, else why not."""
+    for line in stdout.splitlines():
+        if line.startswith(_FRONT_REPORT):
+            return line[len(_FRONT_REPORT):].strip()
+    return "the build did not report on the C front"
 
 
 def _build_here(model: str, out_dir: str) -> None:
@@ -111,6 +125,7 @@ def _build_here(model: str, out_dir: str) -> None:
         _stage_package(tmp, spec, package)
         path = FmuBuilder.build_FMU(script, dest=Path(out_dir) / f"{spec.model}.fmu", project_files=[tmp / package],
                                     canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+    print(_FRONT_REPORT, front.attach(Path(path), spec.model), flush=True)
     normalize_zip(Path(path))
 
 
@@ -135,13 +150,16 @@ def normalize_zip(fmu: Path) -> None:
 def build_all(out_dir=DEFAULT_FMU_DIR, log=print) -> list:
     """Build every FMU into ``out_dir``; writes a stamp with the source digest."""
     out_dir = Path(out_dir)
-    paths = []
+    paths, without_front = [], {}
     for spec in FMUS:
-        paths.append(build_fmu(spec, out_dir))
+        path, reason = build_fmu(spec, out_dir)
+        paths.append(path)
+        if reason:
+            without_front[path.name] = reason
         if log:
-            log(f"built {paths[-1]}")
-    (out_dir / _STAMP).write_text(json.dumps({"digest": source_digest(),
-                                              "fmus": [p.name for p in paths]}, indent=2) + "\n")
+            log(f"built {path}" + (f" (without the C front: {reason})" if reason else ""))
+    (out_dir / _STAMP).write_text(json.dumps({"digest": source_digest(), "fmus": [p.name for p in paths],
+                                              "without_fmi_front": without_front}, indent=2) + "\n")
     return paths
 
 

@@ -10,7 +10,10 @@ process without sharing modules.
 """
 
 import hashlib
+import sys
+import types
 import uuid
+import weakref
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement, tostring
 
@@ -27,6 +30,16 @@ COMPONENT_CLASSES = {"Plant": Plant, "DynamicController": DynamicController,
                      "KinematicCompensator": KinematicCompensator}
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 _CAST = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
+#: The module through which the FMU's C front (fmus/front/fmi2_front.c) takes the slave just made.
+HANDOVER_MODULE = "triwheel_fmi_front"
+
+
+def _hand_over(slave) -> None:
+    """Leave ``slave`` (weakly) for the C front, which takes it once pythonfmu's fmi2Instantiate returns."""
+    module = sys.modules.get(HANDOVER_MODULE)
+    if module is None:
+        module = sys.modules.setdefault(HANDOVER_MODULE, types.ModuleType(HANDOVER_MODULE))
+    module.last = weakref.ref(slave)
 
 
 class ComponentSlave(Fmi2Slave):
@@ -35,6 +48,7 @@ class ComponentSlave(Fmi2Slave):
     kind: str = ""            # key into components.configure.BUILDERS
     default_step: float = 0.0
     _start_time = 0.0         # set by setup_experiment
+    fmi_front_protocol = 1    # what the C front expects of set_real / get_real / do_step (below)
     author = "triwheel"
     license = "MIT"
     version = "0.1.0"
@@ -72,6 +86,7 @@ class ComponentSlave(Fmi2Slave):
         self._output_vr = {by_name[n]: n for n in cls.outputs}
         self._input_vr = {by_name[n]: n for n in cls.inputs}
         self._readers, self._writers = {}, {}       # value-reference lists seen -> attribute names
+        _hand_over(self)
 
     # -- values ----------------------------------------------------------------
     def _set_parameter(self, name, value):

@@ -1,6 +1,7 @@
 """The FMUs outside triwheel: a C importer with `triwheel host-env`'s environment, and FMPy's simulate_fmu."""
 
 import os
+import re
 import shutil
 import subprocess
 import zipfile
@@ -71,7 +72,8 @@ def test_a_c_host_loads_the_fmu_with_the_host_env_lines(fmu_dir, tmp_path):
             str(len(OUTPUTS)), *[str(vr[n]) for n in OUTPUTS]]
     clean = {"PATH": os.environ.get("PATH", "/usr/bin:/bin")}     # nothing of this Python's environment
     bare = subprocess.run(args, env=clean, capture_output=True, text=True, timeout=120)
-    assert bare.returncode == 3 and "undefined symbol: _Py" in bare.stderr      # why the preload is needed
+    # why the preload is needed (pythonfmu's library and triwheel's C front take Python from the process)
+    assert bare.returncode == 3 and re.search(r"undefined symbol: _?Py", bare.stderr), bare.stderr
     env = dict(hostenv.host_environment().variables())
     run = subprocess.run(args, env={**clean, **env}, capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr

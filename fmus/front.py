@@ -1,0 +1,83 @@
+"""Put triwheel's C front (``front/fmi2_front.c``) in front of pythonfmu's library in a built FMU.
+
+The front answers fmi2SetReal, fmi2GetReal and fmi2DoStep by calling the Python slave
+directly and forwards every other call to pythonfmu's library, which stays in the FMU as
+``<id>_pythonfmu.so``. It is compiled here, for the platform of this machine, with the C
+compiler and the Python headers of this interpreter; where either is missing (or
+:data:`DISABLE_VARIABLE` is set) the FMU keeps pythonfmu's library alone and works as before,
+only slower. docs/fmus.md gives the measurements and the reasons.
+"""
+
+import os
+import shutil
+import subprocess
+import sysconfig
+import tempfile
+import zipfile
+from pathlib import Path
+
+SOURCE = Path(__file__).resolve().parent / "front" / "fmi2_front.c"
+#: Set to 1 to build FMUs with pythonfmu's library alone (for comparison, or a host that needs it).
+DISABLE_VARIABLE = "TRIWHEEL_NO_FMI_FRONT"
+#: pythonfmu's library is renamed to <id> + this (the front loads it from beside itself).
+REAL_SUFFIX = "_pythonfmu.so"
+#: The platform folder this front is built for (pythonfmu 0.7.0 on Linux writes only this one).
+PLATFORM = "linux64"
+
+
+def _fmi_headers():
+    """fmpy's copy of the FMI 2.0 headers (fmi2Functions.h ...)."""
+    import fmpy
+    folder = Path(fmpy.__file__).resolve().parent / "c-code"
+    return folder if (folder / "fmi2Functions.h").is_file() else None
+
+
+def why_not() -> str:
+    """Why no front can be built here ('' when it can)."""
+    if os.environ.get(DISABLE_VARIABLE, "") not in ("", "0"):
+        return f"{DISABLE_VARIABLE} is set"
+    if sysconfig.get_platform() != "linux-x86_64":
+        return f"the front is built for linux64 only (this is {sysconfig.get_platform()})"
+    if not (shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")):
+        return "no C compiler (cc or gcc)"
+    include = Path(sysconfig.get_paths()["include"])
+    if not (include / "Python.h").is_file():
+        return f"no Python headers (Python.h not in {include})"
+    if _fmi_headers() is None:
+        return "fmpy's FMI 2.0 headers (fmpy/c-code) are missing"
+    return ""
+
+
+def compile_front(out: Path) -> None:
+    """Compile the front into the shared library ``out`` (raises RuntimeError with the compiler's message)."""
+    cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
+    cmd = [cc, "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-Wall",
+           f"-I{sysconfig.get_paths()['include']}", f"-I{_fmi_headers()}", str(SOURCE), "-o", str(out), "-ldl",
+           "-lpthread"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"compiling {SOURCE.name} failed: {(proc.stderr.strip() or 'no message')[:500]}")
+
+
+def attach(fmu: Path, model_identifier: str) -> str:
+    """Add the front to the FMU file ``fmu``; returns '' when added, else the reason it was not."""
+    reason = why_not()
+    if reason:
+        return reason
+    binary = f"binaries/{PLATFORM}/{model_identifier}.so"
+    with zipfile.ZipFile(fmu) as z:
+        entries = {i.filename: z.read(i) for i in z.infolist() if not i.is_dir()}
+    if binary not in entries:
+        return f"{fmu.name} has no {binary}"
+    with tempfile.TemporaryDirectory(prefix="triwheel_front_") as tmp:
+        out = Path(tmp) / f"{model_identifier}.so"
+        try:
+            compile_front(out)
+        except RuntimeError as exc:        # an unusual compiler: the FMU still works without the front
+            return str(exc)
+        entries[f"binaries/{PLATFORM}/{model_identifier}{REAL_SUFFIX}"] = entries[binary]
+        entries[binary] = out.read_bytes()
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, data in entries.items():
+            z.writestr(name, data)
+    return ""

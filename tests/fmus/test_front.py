@@ -1,0 +1,106 @@
+"""triwheel's C front in the FMUs (fmus/front): present, on the fast path, and equal to pythonfmu alone."""
+
+import math
+import os
+import sys
+import zipfile
+
+import pytest
+from fmpy.fmi1 import FMICallException
+
+from triwheel.fmus import front
+from triwheel.fmus.build import FMUS, build_fmu
+from triwheel.fmus.glue import HANDOVER_MODULE
+
+from .fmi_driver import Driven
+
+pytestmark = pytest.mark.fmu
+PLANT = next(s for s in FMUS if s.model == "Plant")
+FMI2_LAST_SUCCESSFUL_TIME, FMI2_TERMINATED = 2, 3          # fmi2StatusKind
+
+
+@pytest.fixture(scope="module")
+def needs_front():
+    reason = front.why_not()
+    if reason:
+        pytest.skip(f"no C front on this machine: {reason}")
+
+
+@pytest.fixture(scope="module")
+def plant_without_front(tmp_path_factory):
+    """The Plant FMU built with pythonfmu's library alone (TRIWHEEL_NO_FMI_FRONT=1)."""
+    os.environ[front.DISABLE_VARIABLE] = "1"
+    try:
+        path, reason = build_fmu(PLANT, tmp_path_factory.mktemp("no_front"))
+    finally:
+        del os.environ[front.DISABLE_VARIABLE]
+    assert reason == f"{front.DISABLE_VARIABLE} is set"
+    return path
+
+
+def _binaries(fmu):
+    with zipfile.ZipFile(fmu) as z:
+        return sorted(n for n in z.namelist() if n.startswith("binaries/linux64/"))
+
+
+def _taken_by_front() -> bool:
+    """True if the last slave the glue handed over was taken (the front sets ``last`` to None)."""
+    return sys.modules[HANDOVER_MODULE].last is None
+
+
+def test_built_fmus_carry_the_front_beside_pythonfmus_library(fmu_dir, needs_front):
+    for spec in FMUS:
+        assert _binaries(fmu_dir / f"{spec.model}.fmu") == [f"binaries/linux64/{spec.model}.so",
+                                                            f"binaries/linux64/{spec.model}{front.REAL_SUFFIX}"]
+    assert '"without_fmi_front": {}' in (fmu_dir / "build-stamp.json").read_text()
+
+
+def test_the_front_takes_the_slave_and_pythonfmu_alone_does_not(fmu_dir, plant_without_front, needs_front):
+    assert _binaries(plant_without_front) == ["binaries/linux64/Plant.so"]
+    with_front = Driven(fmu_dir / "Plant.fmu", "with")
+    assert _taken_by_front()
+    alone = Driven(plant_without_front, "alone")
+    assert not _taken_by_front() and sys.modules[HANDOVER_MODULE].last() is not None
+    with_front.close()
+    alone.close()
+
+
+def test_the_front_gives_the_same_values_as_pythonfmu_alone(fmu_dir, plant_without_front, needs_front):
+    outputs = ["x_r", "y_r", "theta", "phi", "u1", "u2"]
+    runs = []
+    for path in (fmu_dir / "Plant.fmu", plant_without_front):
+        fmu = Driven(path, "plant")
+        rows = []
+        for k in range(300):
+            fmu.set_many(["tau1", "tau2"], [40.0 * math.sin(k / 50), 3.0 * math.cos(k / 30)])
+            fmu.fmu.doStep(k * 1e-3, 1e-3)
+            rows.append(fmu.get(outputs))
+        runs.append(rows)
+        fmu.close()
+    assert runs[0] == runs[1]          # the same Python code on the same floats: bit for bit
+
+
+def test_the_front_reports_step_status_as_pythonfmu_does(fmu_dir, needs_front):
+    fmu = Driven(fmu_dir / "Plant.fmu", "status")
+    for k in range(3):
+        fmu.fmu.doStep(k * 1e-3, 1e-3)
+    assert fmu.fmu.getRealStatus(FMI2_LAST_SUCCESSFUL_TIME) == 3e-3
+    assert fmu.fmu.getBooleanStatus(FMI2_TERMINATED) == 0
+    fmu.set_many(["tau1"], [math.nan])
+    with pytest.raises(FMICallException) as info:
+        fmu.fmu.doStep(3e-3, 1e-3)
+    assert info.value.status == 2                                  # fmi2Discard
+    assert fmu.fmu.getRealStatus(FMI2_LAST_SUCCESSFUL_TIME) == 3e-3
+    assert fmu.fmu.getBooleanStatus(FMI2_TERMINATED) == 1
+    fmu.close()
+
+
+def test_a_python_error_on_the_fast_path_is_fatal_with_its_message(fmu_dir, needs_front, capfd):
+    fmu = Driven(fmu_dir / "Plant.fmu", "broken")
+    with pytest.raises(FMICallException) as info:
+        fmu.fmu.setReal([987654], [1.0])                           # no such value reference
+    assert info.value.status == 4                                  # fmi2Fatal, as pythonfmu reports a raise
+    assert "Fatal py exception encountered: [setReal]" in capfd.readouterr().out
+    with pytest.raises(FMICallException):                          # and it stays dead
+        fmu.fmu.doStep(0.0, 1e-3)
+    fmu.close()                                                    # pythonfmu's own instance is intact
