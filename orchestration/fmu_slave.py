@@ -31,6 +31,14 @@ from fmpy.logging import addLoggerProxy
 from .errors import BadSystemError, SimulationError
 from .scratch import scratch_dir
 
+try:                                     # the per-step calls without ctypes (optional C extension)
+    from . import _fmi2call
+except ImportError:                      # not compiled: ctypes does them
+    _fmi2call = None
+
+#: Set to 1 to make the master call FMUs through ctypes even where _fmi2call is built.
+CTYPES_VARIABLE = "TRIWHEEL_FMI_CTYPES"
+
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 
 
@@ -166,6 +174,10 @@ def _route_message(env, instance, status, category, message):
 PYTHON_HOSTED_TOOLS = ("PythonFMU",)
 
 
+def _python_hosted(md) -> bool:
+    return (md.generationTool or "").startswith(PYTHON_HOSTED_TOOLS)
+
+
 def _step_functions(fmu, md):
     """fmi2SetReal, fmi2GetReal, fmi2DoStep of a loaded FMU as bare ctypes functions.
 
@@ -175,7 +187,7 @@ def _step_functions(fmu, md):
     ctypes then keeps the GIL over the call instead of releasing it for the FMU's
     ``PyGILState_Ensure`` to take back at once.
     """
-    if (md.generationTool or "").startswith(PYTHON_HOSTED_TOOLS):
+    if _python_hosted(md):
         lib = ctypes.PyDLL(fmu.dll._name, handle=fmu.dll._handle)
     else:
         lib = ctypes.CDLL(fmu.dll._name, handle=fmu.dll._handle)
@@ -320,6 +332,13 @@ class FmuSlave:
         self._c = ctypes.c_void_p(self.fmu.component)
         self._step_args = (c_double(), c_double())    # currentCommunicationPoint, communicationStepSize
         self._out_nc = ctypes.c_size_t(self._out_n)
+        self._native = None
+        if _fmi2call is not None and os.environ.get(CTYPES_VARIABLE, "") in ("", "0"):
+            address = lambda fn: ctypes.cast(fn, ctypes.c_void_p).value     # noqa: E731
+            self._native = _fmi2call.Calls(address(self._set_real), address(self._get_real),
+                                           address(self._do_step), self.fmu.component, _python_hosted(self.md))
+            self._all_inputs = self._native.refs(self._in_vr)
+            self._out_refs = self._native.refs([self.variables[n].valueReference for n in outputs])
 
     def initialize(self, start_time: float) -> None:
         self._t = start_time
@@ -334,7 +353,9 @@ class FmuSlave:
 
     # The three calls of every step go straight to the FMU's functions (fmpy's wrappers add a
     # Python layer and a log check per call); a status above warning raises as in _guard. They
-    # run ~30 000 times in a 45 s run: one helper of fixed arity (no *args tuple per call).
+    # run ~30 000 times in a 45 s run: one helper of fixed arity per way of calling (no *args
+    # tuple per call). The native way (_fmi2call, a C extension) raises StatusError for a status
+    # above warning; the ctypes way returns the status.
     def _fmi(self, call, fn, a, b, c) -> None:
         seen = len(self.messages)
         try:
@@ -344,7 +365,19 @@ class FmuSlave:
         if status > fmi2Warning:
             self._fail(call, call, status, self._t, seen)
 
+    def _call(self, call, fn, a, b):
+        seen = len(self.messages)
+        try:
+            return fn(a, b)
+        except _fmi2call.StatusError as exc:
+            self._fail(call, call, exc.args[0], self._t, seen)
+        except Exception as exc:            # noqa: BLE001 - see _raised
+            self._raised(call, exc)
+
     def _send(self, part, values) -> None:
+        if self._native is not None:
+            self._call("fmi2SetReal", self._native.set_real, part, values)
+            return
         vr, nc, buf, pack = part
         pack(buf, 0, *values)
         self._fmi("fmi2SetReal", self._set_real, vr, nc, buf)
@@ -357,12 +390,15 @@ class FmuSlave:
         """Set the bound inputs at ``positions`` (indices into the ``bind`` order) only."""
         part = self._some.get(positions)
         if part is None:
-            part = self._some[positions] = _input_part([self._in_vr[j] for j in positions])
+            vrs = [self._in_vr[j] for j in positions]
+            part = self._some[positions] = self._native.refs(vrs) if self._native is not None else _input_part(vrs)
         self._send(part, values)
 
     def get_outputs(self) -> list:
         if not self._out_n:
             return []
+        if self._native is not None:
+            return self._call("fmi2GetReal", self._native.get_real, self._out_refs, None)
         self._fmi("fmi2GetReal", self._get_real, self._out_vr, self._out_nc, self._out_buf)
         return self._out_view.tolist()
 
@@ -370,9 +406,12 @@ class FmuSlave:
         if self._in_init:
             self._leave_init()
         self._t = t
-        ct, ch = self._step_args                  # reused: setting .value costs a quarter of a new c_double
-        ct.value, ch.value = t, h
-        self._fmi("fmi2DoStep", self._do_step, ct, ch, fmi2True)
+        if self._native is not None:
+            self._call("fmi2DoStep", self._native.do_step, t, h)
+        else:
+            ct, ch = self._step_args              # reused: setting .value costs a quarter of a new c_double
+            ct.value, ch.value = t, h
+            self._fmi("fmi2DoStep", self._do_step, ct, ch, fmi2True)
         self._t = t + h
 
     def terminate(self) -> None:

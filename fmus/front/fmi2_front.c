@@ -169,6 +169,7 @@ static fmi2Status fail(Front* f, const char* what)
 {
     PyObject *type, *value, *tb;
     PyErr_Fetch(&type, &value, &tb);
+    PyErr_NormalizeException(&type, &value, &tb);   /* KeyError(987) rather than pythonfmu's (987,) */
     forward_log_queue(f);
     PyObject* repr = value ? PyObject_Repr(value) : NULL;
     PyObject* repr_b = repr ? PyUnicode_AsUTF8String(repr) : NULL;

@@ -11,6 +11,7 @@ from fmpy.fmi1 import FMICallException
 from triwheel.fmus import front
 from triwheel.fmus.build import FMUS, build_fmu
 from triwheel.fmus.glue import HANDOVER_MODULE
+from triwheel.orchestration.fmu_slave import _input_part
 
 from .fmi_driver import Driven
 
@@ -95,12 +96,17 @@ def test_the_front_reports_step_status_as_pythonfmu_does(fmu_dir, needs_front):
     fmu.close()
 
 
-def test_a_python_error_on_the_fast_path_is_fatal_with_its_message(fmu_dir, needs_front, capfd):
-    fmu = Driven(fmu_dir / "Plant.fmu", "broken")
-    with pytest.raises(FMICallException) as info:
-        fmu.fmu.setReal([987654], [1.0])                           # no such value reference
-    assert info.value.status == 4                                  # fmi2Fatal, as pythonfmu reports a raise
-    assert "Fatal py exception encountered: [setReal]" in capfd.readouterr().out
-    with pytest.raises(FMICallException):                          # and it stays dead
-        fmu.fmu.doStep(0.0, 1e-3)
-    fmu.close()                                                    # pythonfmu's own instance is intact
+def test_a_python_error_on_the_fast_path_is_fatal_with_its_message(fmu_dir, needs_front):
+    from triwheel.orchestration.errors import SimulationError
+    from triwheel.orchestration.fmu_slave import FmuSlave
+    slave = FmuSlave("Plant", fmu_dir / "Plant.fmu", {})
+    slave.bind(["tau1", "tau2"], ["x_r"])
+    slave.initialize(0.0)
+    slave.do_step(0.0, 1e-3)
+    bad = slave._native.refs([987654]) if slave._native is not None else _input_part([987654])
+    with pytest.raises(SimulationError, match=r"(?s)fmi2SetReal .*Fatal py exception encountered: \[setReal\].*KeyError\(987654\)"):
+        slave._send(bad, [1.0])                                    # no such value reference
+    assert slave._fatal                                            # fmi2Fatal, as pythonfmu reports a raise
+    with pytest.raises(SimulationError, match="fmi2DoStep"):      # and the instance stays dead
+        slave.do_step(1e-3, 1e-3)
+    slave.terminate()
