@@ -26,6 +26,11 @@ QUICK_T_END = 2.0
 #: Targets of the performance issue (ratios measured side by side in one run).
 TARGETS = {"fmu_sampled_over_in_process": 1.2, "master_overhead_fraction": 0.10,
            "in_process_realtime_factor": 60.0, "fmu_sampled_realtime_factor": 50.0}
+#: Runs of the sweep-throughput measurement (``--quick``: 4). Sixteen, not eight: with 2 workers
+#: each takes 8, and a sweep's start and its last, unshared run weigh less in the rate.
+SWEEP_RUNS = 16
+#: Runs per measurement: five medians are steadier than three on a machine whose speed wanders.
+DEFAULT_REPEAT = 5
 #: jacobi needs a softer steering gain to stay stable (docs/coupling.md).
 JACOBI_OVERRIDES = {"DynamicController": {"K_s2": 5.0}}
 
@@ -43,7 +48,8 @@ class MeasurementFailed(TriwheelError):
 
 def add_arguments(parser):
     parser.add_argument("--quick", action="store_true", help=f"{QUICK_T_END:g} simulated seconds instead of 45")
-    parser.add_argument("--repeat", type=int, default=3, help="runs per measurement (default 3, at least 3)")
+    parser.add_argument("--repeat", type=int, default=DEFAULT_REPEAT,
+                        help=f"runs per measurement (default {DEFAULT_REPEAT}, at least 3)")
     parser.add_argument("--out", type=Path, help="write the results as JSON here")
     parser.add_argument("--fmu-dir", type=Path, help="FMUs to use (default: build into a temporary folder)")
 
@@ -298,6 +304,6 @@ def _measure_all(report, t_end, args, fmu_dir, work, log) -> None:
     report["targets"]["faster_than_libcosim_and_ecos"] = {
         "value": report["wall_time_s"]["fmu_sampled"]["median"] / fastest, "target": 1.0,
         "met": report["wall_time_s"]["fmu_sampled"]["median"] < fastest}
-    report["sweep_throughput"] = sweep_throughput(t_end, 4 if args.quick else 8, fmu_dir, work, log=log)
+    report["sweep_throughput"] = sweep_throughput(t_end, 4 if args.quick else SWEEP_RUNS, fmu_dir, work, log=log)
     report["targets"]["two_workers_speedup"] = {"value": report["sweep_throughput"]["speedup"], "target": 1.8,
                                                 "met": report["sweep_throughput"]["speedup"] >= 1.8}

@@ -146,25 +146,34 @@ class Master:
         self.busy[i] += perf_counter() - t0
         return out
 
-    def _fetch(self, i, t):
-        """Get slave i's outputs (they changed since last read): timed, checked, published."""
-        get = self.slaves[i].get_outputs
-        c0 = perf_counter()
-        try:
-            vals = get()
-        except SimulationError:
-            raise
-        except Exception as exc:  # noqa: BLE001 - every failure of a slave is reported with its name and time
-            raise SimulationError(self.names[i], "get outputs", t, str(exc)) from exc
-        self.busy[i] += perf_counter() - c0
-        if not isfinite(sum(vals)):                  # one C call; NaN and inf propagate through a sum
-            for p in self._connected[i]:             # which one (unconnected outputs may be anything)
-                if not isfinite(vals[p]):
-                    raise SimulationError(self.names[i], "get outputs", t,
-                                          f"output {self.outputs[i][p]} = {vals[p]!r} is not finite")
-        self.values[i] = vals
-        self._stale[i] = False
-        return vals
+    def _fetcher(self):
+        """fetch(i, t): get slave i's outputs (they changed since last read), timed, checked and
+        published. A closure over the loop's lists: it runs twice per tick."""
+        getters = [s.get_outputs for s in self.slaves]
+        busy, values, stale, names, clock = self.busy, self.values, self._stale, self.names, perf_counter
+
+        def fetch(i, t):
+            c0 = clock()
+            try:
+                vals = getters[i]()
+            except SimulationError:
+                raise
+            except Exception as exc:  # noqa: BLE001 - every failure of a slave is reported with its name and time
+                raise SimulationError(names[i], "get outputs", t, str(exc)) from exc
+            busy[i] += clock() - c0
+            if not isfinite(sum(vals)):                  # one C call; NaN and inf propagate through a sum
+                self._check_finite(i, vals, t)
+            values[i] = vals
+            stale[i] = False
+            return vals
+        return fetch
+
+    def _check_finite(self, i, vals, t) -> None:
+        """Raise naming the first connected output that is NaN or infinite (unconnected ones may be anything)."""
+        for p in self._connected[i]:
+            if not isfinite(vals[p]):
+                raise SimulationError(self.names[i], "get outputs", t,
+                                      f"output {self.outputs[i][p]} = {vals[p]!r} is not finite")
 
     def _feed_plan(self, i, k, comm):
         """What feeding slave i at tick k does: (groups that move, setter, input positions or None
@@ -193,7 +202,8 @@ class Master:
         """Initialise, then step until t_end (a whole number of base steps).
 
         Each observer has ``every`` (ticks) and ``observe(k, t, values)``; it sees the
-        published outputs of every slave at the ticks that are multiples of ``every``.
+        published outputs of every slave at the ticks that are multiples of ``every``
+        (``values`` is the master's own list, changed at the next tick: copy what you keep).
         """
         h = self.system.base_step
         t0 = self.system.start_time
@@ -211,7 +221,7 @@ class Master:
         comm = [math.gcd(c, K) for c in self.communication_factors(record, K)]   # no step past t_end
         self.comm = comm
         wall0, cpu0 = perf_counter(), process_time()
-        self._k = 0                                         # the tick under way (set by _loop)
+        self._k = 0                                         # the tick reached (set by _loop)
         try:
             for i in range(len(self.slaves)):               # initialisation in dependency (hierarchy) order
                 self._call(i, "initialize", t0, self.slaves[i].initialize, t0)
@@ -240,20 +250,22 @@ class Master:
         schedules = {}
         stale, values, held_all, busy = self._stale, self.values, self._held, self.busy
         steps, calls = self.steps, self.calls
+        calls_before = list(calls)
         step_size = [c * h for c in comm]                             # of each doStep call
         own_steps = [c // f for c, f in zip(comm, self.factors)]       # own steps in each call
-        fetch = self._fetch
+        fetch = self._fetcher()
         steppers = [s.do_step for s in self.slaves]
         clock, chain = perf_counter, itertools.chain.from_iterable
         # each slave's outputs as of its last communication point: what a row at t_k shows
         # (a slave that has stepped past t_k has no value for t_k to give)
         snap = None
-        doing, t = None, t0                                   # (slave, call) under way, for the error
+        doing, t, k = None, t0, 0                             # (slave, call) under way, for the error
+        setting = [(i, "set inputs") for i in range(n)]
+        stepping = [(i, "doStep") for i in range(n)]
         try:
             for k in itertools.chain((0,), range(0, K, stride), (K,)):
                 initial = snap is None      # tick 0 is visited twice: first to set every input, then as a tick
                 t = t0 + k * h
-                self._k = k
                 if initial:
                     schedule = [(i, self._feed_plan(i, 0, comm)) for i in range(n)]
                 else:
@@ -271,7 +283,7 @@ class Master:
                         held[g] = pick(fetch(src, t) if stale[src] else values[src])
                     if setter is not None:
                         vals = held[sent[0]] if len(sent) == 1 else list(chain([held[g] for g in sent]))
-                        doing = (i, "set inputs")
+                        doing = setting[i]
                         c0 = clock()
                         if positions is None:
                             setter(vals)
@@ -290,16 +302,15 @@ class Master:
                     if k % record == 0 or k == K:
                         for obs in observers:
                             if k % obs.every == 0 or k == K:
-                                obs.observe(k, t, list(snap))
+                                obs.observe(k, t, snap)
                 if k == K:
                     break
                 for i, _ in schedule:
-                    doing = (i, "doStep")
+                    doing = stepping[i]
                     c0 = clock()
                     steppers[i](t, step_size[i])
                     busy[i] += clock() - c0
                     doing = None
-                    steps[i] += own_steps[i]
                     calls[i] += 1
                     if end_of_step[i]:
                         stale[i] = True
@@ -311,6 +322,10 @@ class Master:
             if doing is None:
                 raise
             raise SimulationError(self.names[doing[0]], doing[1], t, str(exc)) from exc
+        finally:
+            self._k = k                                       # the tick reached (RunStats.ticks)
+            for i in range(n):                                # own steps: own_steps[i] in each call
+                steps[i] += (calls[i] - calls_before[i]) * own_steps[i]
 
     def terminate(self) -> None:
         """Terminate and free every slave; the first failure is raised after all were tried."""

@@ -74,7 +74,7 @@ class CsvRecorder:
         self._sent = len(self._flat)
         if self._proc is not None:
             try:
-                self._proc.stdin.write(block.tobytes())
+                self._proc.stdin.write(block)             # the array's own buffer, no copy
                 self._proc.stdin.flush()
             except OSError:                               # the writer died: report it at close
                 self._proc.stdin = None

@@ -4,6 +4,7 @@ import json
 
 import pytest
 
+from triwheel.orchestration.bench import DEFAULT_REPEAT
 from triwheel.orchestration.cli import main
 
 pytestmark = pytest.mark.fmu
@@ -15,11 +16,11 @@ def test_bench_quick_writes_json(fmu_dir, tmp_path, capsys):
     report = json.loads(out.read_text())
     for name in ("in_process", "fmu_sampled", "fmu_jacobi"):
         v = report["wall_time_s"][name]
-        assert len(v["runs"]) == 3 and v["min"] <= v["median"] <= v["max"] and v["min"] > 0
+        assert len(v["runs"]) == DEFAULT_REPEAT and v["min"] <= v["median"] <= v["max"] and v["min"] > 0
     assert set(report["per_fmu_step"]) == {"Plant", "DynamicController", "KinematicCompensator"}
     assert report["per_fmu_step"]["Plant"]["do_step_calls"] == 200          # 2 s coalesced to 10 ms steps
     assert set(report["targets"]) >= {"fmu_sampled_over_in_process", "master_overhead_fraction"}
-    assert len(report["pair_ratios"]["fmu_sampled_over_in_process"]) == 3
+    assert len(report["pair_ratios"]["fmu_sampled_over_in_process"]) == DEFAULT_REPEAT
     ceiling = report["sweep_throughput"]["two_plain_processes"]
     assert ceiling["seconds_per_run_alone"] > 0 and ceiling["speedup"] == pytest.approx(
         2 * ceiling["seconds_per_run_alone"] / ceiling["seconds_per_run_two_at_once"])
