@@ -52,7 +52,8 @@ def _components_dir() -> Path:
 def _sources():
     comp = _components_dir()
     files = sorted(p for p in comp.rglob("*") if p.is_file() and "__pycache__" not in p.parts)
-    files += sorted(_HERE / name for name in ["__init__.py", "glue.py", "build.py", "front.py"] + [f.script for f in FMUS])
+    own = ["__init__.py", "glue.py", "build.py", "front.py"] + [f.script for f in FMUS]
+    files += sorted(_HERE / name for name in own)
     files.append(front.SOURCE)
     return comp, files
 

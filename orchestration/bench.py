@@ -112,8 +112,9 @@ def measure(t_end, repeat, fmu_dir, work, log=print) -> dict:
         log(f"bench: {name}: median {statistics.median(_wall(r) for r in runs[name]):.3f} s")
     res = {name: _stats([_wall(r) for r in rs]) for name, rs in runs.items()}
     med = {name: v["median"] for name, v in res.items()}
-    overhead = [_wall(r) - sum(r["fmu_time_s"].values()) for r in runs["fmu_sampled"]]
-    algorithm = [o - r["recorder_time_s"] - r["recorder_wait_time_s"] for o, r in zip(overhead, runs["fmu_sampled"])]
+    fmu_runs = runs["fmu_sampled"]
+    overhead = [_wall(r) - sum(r["fmu_time_s"].values()) for r in fmu_runs]
+    algorithm = [o - r["recorder_time_s"] - r["recorder_wait_time_s"] for o, r in zip(overhead, fmu_runs)]
     per_step = {}
     def median_run(rs):
         return sorted(rs, key=_wall)[len(rs) // 2]
@@ -125,10 +126,11 @@ def measure(t_end, repeat, fmu_dir, work, log=print) -> dict:
                           "fmi_overhead_us_per_step": fmu_us - own_us, "do_step_calls": calls}
     ratios = {"fmu_sampled_over_in_process": med["fmu_sampled"] / med["in_process"],
               "fmu_jacobi_over_in_process_jacobi": med["fmu_jacobi"] / med["in_process_jacobi"],
-              "master_overhead_fraction": statistics.median(overhead) / med["fmu_sampled"],
-              "master_algorithm_fraction": statistics.median(algorithm) / med["fmu_sampled"],
-              "recorder_fraction": statistics.median(r["recorder_time_s"] + r["recorder_wait_time_s"]
-                                                     for r in runs["fmu_sampled"]) / med["fmu_sampled"],
+              # each run's share of its own wall time (the machine's speed changes between runs)
+              "master_overhead_fraction": statistics.median(o / _wall(r) for o, r in zip(overhead, fmu_runs)),
+              "master_algorithm_fraction": statistics.median(a / _wall(r) for a, r in zip(algorithm, fmu_runs)),
+              "recorder_fraction": statistics.median((r["recorder_time_s"] + r["recorder_wait_time_s"]) / _wall(r)
+                                                     for r in fmu_runs),
               "in_process_realtime_factor": t_end / med["in_process"],
               "fmu_sampled_realtime_factor": t_end / med["fmu_sampled"]}
     targets = {}

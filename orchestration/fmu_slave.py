@@ -365,7 +365,7 @@ class FmuSlave:
         if status > fmi2Warning:
             self._fail(call, call, status, self._t, seen)
 
-    def _call(self, call, fn, a, b):
+    def _fmi_native(self, call, fn, a, b):
         seen = len(self.messages)
         try:
             return fn(a, b)
@@ -376,7 +376,7 @@ class FmuSlave:
 
     def _send(self, part, values) -> None:
         if self._native is not None:
-            self._call("fmi2SetReal", self._native.set_real, part, values)
+            self._fmi_native("fmi2SetReal", self._native.set_real, part, values)
             return
         vr, nc, buf, pack = part
         pack(buf, 0, *values)
@@ -398,7 +398,7 @@ class FmuSlave:
         if not self._out_n:
             return []
         if self._native is not None:
-            return self._call("fmi2GetReal", self._native.get_real, self._out_refs, None)
+            return self._fmi_native("fmi2GetReal", self._native.get_real, self._out_refs, None)
         self._fmi("fmi2GetReal", self._get_real, self._out_vr, self._out_nc, self._out_buf)
         return self._out_view.tolist()
 
@@ -407,7 +407,7 @@ class FmuSlave:
             self._leave_init()
         self._t = t
         if self._native is not None:
-            self._call("fmi2DoStep", self._native.do_step, t, h)
+            self._fmi_native("fmi2DoStep", self._native.do_step, t, h)
         else:
             ct, ch = self._step_args              # reused: setting .value costs a quarter of a new c_double
             ct.value, ch.value = t, h
