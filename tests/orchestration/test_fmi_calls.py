@@ -1,6 +1,8 @@
 """The master's per-step FMI calls: the C extension (_fmi2call) and the ctypes fallback agree."""
 
 import shutil
+import sysconfig
+from pathlib import Path
 
 import pytest
 
@@ -13,9 +15,10 @@ pytestmark = pytest.mark.fmu
 @pytest.fixture
 def native():
     if fmu_slave._fmi2call is None:
-        if shutil.which("gcc") or shutil.which("cc"):
-            pytest.fail("a C compiler is here but triwheel.orchestration._fmi2call was not built")
-        pytest.skip("no C compiler: the master calls FMUs through ctypes")
+        headers = (Path(sysconfig.get_paths()["include"]) / "Python.h").is_file()
+        if headers and (shutil.which("gcc") or shutil.which("cc")):
+            pytest.fail("a C compiler and Python.h are here but triwheel.orchestration._fmi2call was not built")
+        pytest.skip("no C compiler or no Python headers: the master calls FMUs through ctypes")
     return fmu_slave._fmi2call
 
 
