@@ -31,6 +31,17 @@ typedef int (*DoStepFn)(void*, double, double, int);
 
 static PyObject* StatusError;
 
+/* Run the FMU call `call` (it sets status), without the GIL unless the FMU is Python-hosted. */
+#define CALL_FMU(self, call)                          \
+    do {                                              \
+        if ((self)->keep_gil) {                       \
+            call;                                     \
+        } else {                                      \
+            Py_BEGIN_ALLOW_THREADS call;              \
+            Py_END_ALLOW_THREADS                      \
+        }                                             \
+    } while (0)
+
 typedef struct {
     size_t n;
     fmi2ValueReference* vr;
@@ -173,13 +184,7 @@ static PyObject* Calls_set_real(Calls* self, PyObject* const* args, Py_ssize_t n
     }
     Py_DECREF(fast);
     int status;
-    if (self->keep_gil) {
-        status = self->set_real(self->component, r->vr, r->n, r->values);
-    } else {
-        Py_BEGIN_ALLOW_THREADS
-        status = self->set_real(self->component, r->vr, r->n, r->values);
-        Py_END_ALLOW_THREADS
-    }
+    CALL_FMU(self, status = self->set_real(self->component, r->vr, r->n, r->values));
     return outcome(self, status);
 }
 
@@ -193,13 +198,7 @@ static PyObject* Calls_get_real(Calls* self, PyObject* const* args, Py_ssize_t n
     if (!r)
         return NULL;
     int status;
-    if (self->keep_gil) {
-        status = self->get_real(self->component, r->vr, r->n, r->values);
-    } else {
-        Py_BEGIN_ALLOW_THREADS
-        status = self->get_real(self->component, r->vr, r->n, r->values);
-        Py_END_ALLOW_THREADS
-    }
+    CALL_FMU(self, status = self->get_real(self->component, r->vr, r->n, r->values));
     PyObject* ok = outcome(self, status);
     if (!ok)
         return NULL;
@@ -233,13 +232,7 @@ static PyObject* Calls_do_step(Calls* self, PyObject* const* args, Py_ssize_t na
     if (h == -1.0 && PyErr_Occurred())
         return NULL;
     int status;
-    if (self->keep_gil) {
-        status = self->do_step(self->component, t, h, FMI2_TRUE);
-    } else {
-        Py_BEGIN_ALLOW_THREADS
-        status = self->do_step(self->component, t, h, FMI2_TRUE);
-        Py_END_ALLOW_THREADS
-    }
+    CALL_FMU(self, status = self->do_step(self->component, t, h, FMI2_TRUE));
     return outcome(self, status);
 }
 

@@ -59,6 +59,7 @@ static pthread_once_t real_once = PTHREAD_ONCE_INIT;
 typedef struct {
     fmi2Component c;                  /* pythonfmu's component */
     char* name;
+    char* resources;                  /* the resource folder as pythonfmu gives it to the slave */
     fmi2CallbackLogger logger;
     fmi2ComponentEnvironment env;
     int debug_logging;
@@ -225,7 +226,42 @@ static void drop_slave(Front* f)
     Py_CLEAR(f->slave);
 }
 
-/* Take the slave the glue registered last (GIL held); leave the fast path off if anything is amiss. */
+/* The resource location as pythonfmu decodes it for the slave: "%20" as a space, "file://" dropped. */
+static char* decode_location(const char* uri)
+{
+    char* out = malloc(strlen(uri ? uri : "") + 1);
+    if (!out)
+        return NULL;
+    char* o = out;
+    for (const char* s = uri ? uri : ""; *s;) {
+        if (strncmp(s, "%20", 3) == 0) {
+            *o++ = ' ';
+            s += 3;
+        } else {
+            *o++ = *s++;
+        }
+    }
+    *o = 0;
+    char* scheme = strstr(out, "file://");
+    if (scheme)
+        memmove(scheme, scheme + 7, strlen(scheme + 7) + 1);
+    return out;
+}
+
+/* 1 if obj.attr is the string expected (GIL held; a missing attribute is not an error here). */
+static int attribute_is(PyObject* obj, const char* attr, const char* expected)
+{
+    PyObject* value = PyObject_GetAttrString(obj, attr);
+    PyObject* bytes = value ? PyUnicode_AsUTF8String(value) : NULL;
+    int same = bytes && expected && strcmp(PyBytes_AsString(bytes), expected) == 0;
+    Py_XDECREF(bytes);
+    Py_XDECREF(value);
+    PyErr_Clear();
+    return same;
+}
+
+/* Take the slave the glue registered last (GIL held) if it is this instance's: the same instance
+ * name and resource folder, and the glue's protocol. Otherwise the fast path stays off. */
 static void take_slave(Front* f)
 {
     drop_slave(f);
@@ -235,14 +271,10 @@ static void take_slave(Front* f)
     if (module)
         PyObject_SetAttrString(module, "last", Py_None);
     Py_XDECREF(ref);
-    PyObject* name = slave && slave != Py_None ? PyObject_GetAttrString(slave, "instance_name") : NULL;
-    PyObject* name_b = name ? PyUnicode_AsUTF8String(name) : NULL;
-    PyObject* protocol = name_b ? PyObject_GetAttrString(slave, PROTOCOL_ATTRIBUTE) : NULL;
-    int ok = name_b && strcmp(PyBytes_AsString(name_b), f->name) == 0 && protocol &&
-             PyLong_AsLong(protocol) == PROTOCOL;
+    PyObject* protocol = slave && slave != Py_None ? PyObject_GetAttrString(slave, PROTOCOL_ATTRIBUTE) : NULL;
+    int ok = protocol && PyLong_AsLong(protocol) == PROTOCOL && attribute_is(slave, "instance_name", f->name) &&
+             attribute_is(slave, "resources", f->resources);
     Py_XDECREF(protocol);
-    Py_XDECREF(name_b);
-    Py_XDECREF(name);
     if (ok) {
         f->set_real = PyObject_GetAttrString(slave, "set_real");
         f->get_real = PyObject_GetAttrString(slave, "get_real");
@@ -286,6 +318,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     }
     f->c = c;
     f->name = strdup(instanceName ? instanceName : "");
+    f->resources = decode_location(fmuResourceLocation);
     f->logger = functions ? functions->logger : NULL;
     f->env = functions ? functions->componentEnvironment : NULL;
     f->debug_logging = loggingOn == fmi2True;
@@ -306,6 +339,7 @@ void fmi2FreeInstance(fmi2Component c)
     real.FreeInstance(f->c);
     set_categories(f, 0, 0, NULL);
     free(f->name);
+    free(f->resources);
     free(f);
 }
 
