@@ -168,9 +168,11 @@ def engines(t_end, repeat, fmu_dir, work, log=print) -> dict:
     return out
 
 
-def _seconds_per_run(tasks, bundle) -> float:
+def _seconds_per_run(tasks, bundle, work) -> float:
     """In a child process: mean seconds of :func:`~triwheel.orchestration.sweep.execute_run` (the
-    sweep's task, without Dask) over ``tasks``, after one warm-up run."""
+    sweep's task, without Dask) over ``tasks``, after one warm-up run. Its FMU files and run
+    folders go into the bench's ``work`` folder (removed with it), not the system's temp folder."""
+    tempfile.tempdir = str(work)
     from .sweep import execute_run
     execute_run(tasks[0], bundle)
     t0 = time.perf_counter()
@@ -193,7 +195,7 @@ def _in_processes(ctx, arguments) -> list:
         pool.join()
 
 
-def machine_ceiling(spec, fmu_dir, runs) -> dict:
+def machine_ceiling(spec, fmu_dir, runs, work) -> dict:
     """The speedup two plain processes get on this machine: the same runs of the sweep's task, once
     in one process and once split over two running at the same time (no Dask). Two cores that
     slow each other down (shared caches, a hypervisor's siblings) cap any scheduler below 2."""
@@ -204,8 +206,8 @@ def machine_ceiling(spec, fmu_dir, runs) -> dict:
     ctx = multiprocessing.get_context("spawn")          # as Dask's workers: nothing inherited
     half = max(1, len(tasks) // 2)
     try:
-        (alone,) = _in_processes(ctx, [(tasks, bundle)])
-        both = _in_processes(ctx, [(tasks[:half], bundle), (tasks[half:] or tasks[:half], bundle)])
+        (alone,) = _in_processes(ctx, [(tasks, bundle, work)])
+        both = _in_processes(ctx, [(tasks[:half], bundle, work), (tasks[half:] or tasks[:half], bundle, work)])
     except RuntimeError as exc:
         raise MeasurementFailed(f"two plain processes: {exc}") from None
     together = statistics.mean(both)
@@ -237,7 +239,7 @@ def sweep_throughput(t_end, runs, fmu_dir, work, log=print) -> dict:
                                      "failed": result["failed"]}
         log(f"bench: sweep with {workers} worker(s): {runs / wall:.2f} runs/s")
     out["speedup"] = out["2_workers"]["runs_per_s"] / out["1_workers"]["runs_per_s"]
-    out["two_plain_processes"] = machine_ceiling(spec(runs, "ceiling"), fmu_dir, runs)
+    out["two_plain_processes"] = machine_ceiling(spec(runs, "ceiling"), fmu_dir, runs, work)
     log(f"bench: two plain processes: x{out['two_plain_processes']['speedup']:.2f} (the machine's ceiling)")
     return out
 
