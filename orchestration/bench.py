@@ -124,7 +124,12 @@ def measure(t_end, repeat, fmu_dir, work, log=print) -> dict:
         own_us = 1e6 * inproc_med["fmu_time_s"][comp] / inproc_med["do_step_calls"][comp]
         per_step[comp] = {"fmu_us_per_step": fmu_us, "component_us_per_step": own_us,
                           "fmi_overhead_us_per_step": fmu_us - own_us, "do_step_calls": calls}
+    pairs = [_wall(f) / _wall(i) for f, i in zip(runs["fmu_sampled"], runs["in_process"])]
     ratios = {"fmu_sampled_over_in_process": med["fmu_sampled"] / med["in_process"],
+              # not targets: other views of the same ratio where the machine's speed wanders (a slow
+              # spell only adds time, so the fastest runs are the least disturbed: timeit's advice)
+              "fmu_sampled_over_in_process_fastest": res["fmu_sampled"]["min"] / res["in_process"]["min"],
+              "fmu_sampled_over_in_process_pair_median": statistics.median(pairs),
               "fmu_jacobi_over_in_process_jacobi": med["fmu_jacobi"] / med["in_process_jacobi"],
               # each run's share of its own wall time (the machine's speed changes between runs)
               "master_overhead_fraction": statistics.median(o / _wall(r) for o, r in zip(overhead, fmu_runs)),
@@ -143,8 +148,7 @@ def measure(t_end, repeat, fmu_dir, work, log=print) -> dict:
             "wall_time_s": res, "master_overhead_s": _stats(overhead), "master_algorithm_s": _stats(algorithm),
             "per_fmu_step": per_step,
             # each FMU run over the in-process run just before it (interleaved): the ratio's spread
-            "pair_ratios": {"fmu_sampled_over_in_process": [_wall(f) / _wall(i) for f, i in
-                                                            zip(runs["fmu_sampled"], runs["in_process"])]},
+            "pair_ratios": {"fmu_sampled_over_in_process": pairs},
             "ratios": ratios, "targets": targets}
 
 
@@ -264,6 +268,11 @@ def _table(report) -> str:
         lines.append(f"sweep of {sw['1_workers']['runs']} runs: {sw['1_workers']['runs_per_s']:.2f} runs/s with 1 worker, "
                      f"{sw['2_workers']['runs_per_s']:.2f} with 2 (x{sw['speedup']:.2f}); two plain processes "
                      f"without Dask: x{sw['two_plain_processes']['speedup']:.2f}")
+    r = report["ratios"]
+    lines.append("")
+    lines.append(f"FMU / in-process: {r['fmu_sampled_over_in_process']:.3f} (medians), "
+                 f"{r['fmu_sampled_over_in_process_fastest']:.3f} (fastest runs), "
+                 f"{r['fmu_sampled_over_in_process_pair_median']:.3f} (median of the interleaved pairs)")
     lines.append("")
     for key, v in report["targets"].items():
         lines.append(f"{key:<36}{v['value']:>8.3f}  target {v['target']:<6} {'met' if v['met'] else 'NOT met'}")

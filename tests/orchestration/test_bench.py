@@ -21,6 +21,10 @@ def test_bench_quick_writes_json(fmu_dir, tmp_path, capsys):
     assert report["per_fmu_step"]["Plant"]["do_step_calls"] == 200          # 2 s coalesced to 10 ms steps
     assert set(report["targets"]) >= {"fmu_sampled_over_in_process", "master_overhead_fraction"}
     assert len(report["pair_ratios"]["fmu_sampled_over_in_process"]) == DEFAULT_REPEAT
+    ratios, walls = report["ratios"], report["wall_time_s"]
+    assert ratios["fmu_sampled_over_in_process_fastest"] == walls["fmu_sampled"]["min"] / walls["in_process"]["min"]
+    pairs = sorted(report["pair_ratios"]["fmu_sampled_over_in_process"])
+    assert ratios["fmu_sampled_over_in_process_pair_median"] == pairs[len(pairs) // 2]     # an odd count
     ceiling = report["sweep_throughput"]["two_plain_processes"]
     assert ceiling["seconds_per_run_alone"] > 0 and ceiling["speedup"] == pytest.approx(
         2 * ceiling["seconds_per_run_alone"] / ceiling["seconds_per_run_two_at_once"])
