@@ -13,6 +13,7 @@ non-zero exit code.
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -99,6 +100,10 @@ def main() -> int:
               "triwheel_run": dict(runs), "load_all_fmus": dict(loads)}
     print(json.dumps(report, indent=2))
     abnormal = sum(v for k, v in runs.items() if k != "ok") + sum(v for k, v in loads.items() if k != "ok")
+    if abnormal:
+        print(f"runs and FMUs kept for inspection in {work}", file=sys.stderr)
+    else:
+        shutil.rmtree(work, ignore_errors=True)
     return 1 if abnormal else 0
 
 
