@@ -111,3 +111,24 @@ def test_a_python_error_on_the_fast_path_is_fatal_with_its_message(fmu_dir, need
     with pytest.raises(SimulationError, match="fmi2DoStep"):      # and the instance stays dead
         slave.do_step(1e-3, 1e-3)
     slave.terminate()
+
+
+def test_after_fmi2reset_the_front_serves_the_new_slave(fmu_dir, needs_front):
+    def drive(fmu):
+        fmu.set_many(["tau1", "tau2"], [30.0, 1.0])
+        for k in range(50):
+            fmu.fmu.doStep(k * 1e-3, 1e-3)
+        return fmu.get(["x_r", "u1"])
+
+    fresh = Driven(fmu_dir / "Plant.fmu", "fresh")
+    expected = drive(fresh)
+    fresh.close()
+    fmu = Driven(fmu_dir / "Plant.fmu", "reset")
+    drive(fmu)
+    fmu.fmu.reset()                                    # pythonfmu makes a new Python slave
+    assert _taken_by_front()                           # ... and the front took it
+    fmu.fmu.setupExperiment(startTime=0.0)
+    fmu.fmu.enterInitializationMode()
+    fmu.fmu.exitInitializationMode()
+    assert drive(fmu) == expected                      # from the start again: the same values
+    fmu.close()
