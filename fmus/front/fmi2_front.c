@@ -192,24 +192,13 @@ static fmi2Status fail(Front* f, const char* what)
     return fmi2Fatal;
 }
 
-/* A new tuple of the value references (NULL with a Python error set on failure). */
-static PyObject* vr_tuple(const fmi2ValueReference vr[], size_t nvr)
+/* A new tuple of the n value references (vr) or of the n values as Python floats (value): the
+ * other pointer is NULL. NULL with a Python error set on failure. */
+static PyObject* tuple_of(size_t n, const fmi2ValueReference vr[], const fmi2Real value[])
 {
-    PyObject* t = PyTuple_New((Py_ssize_t)nvr);
-    for (size_t i = 0; t && i < nvr; i++) {
-        PyObject* item = PyLong_FromUnsignedLong(vr[i]);
-        if (!item || PyTuple_SetItem(t, (Py_ssize_t)i, item) < 0)
-            Py_CLEAR(t);
-    }
-    return t;
-}
-
-/* A new tuple of the values as Python floats (NULL with a Python error set on failure). */
-static PyObject* value_tuple(const fmi2Real value[], size_t nvr)
-{
-    PyObject* t = PyTuple_New((Py_ssize_t)nvr);
-    for (size_t i = 0; t && i < nvr; i++) {
-        PyObject* item = PyFloat_FromDouble(value[i]);
+    PyObject* t = PyTuple_New((Py_ssize_t)n);
+    for (size_t i = 0; t && i < n; i++) {
+        PyObject* item = vr ? PyLong_FromUnsignedLong(vr[i]) : PyFloat_FromDouble(value[i]);
         if (!item || PyTuple_SetItem(t, (Py_ssize_t)i, item) < 0)
             Py_CLEAR(t);
     }
@@ -376,8 +365,8 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
         return fmi2Fatal;
     PyGILState_STATE g = PyGILState_Ensure();
     fmi2Status status = fmi2OK;
-    PyObject* vrs = vr_tuple(vr, nvr);
-    PyObject* values = vrs ? value_tuple(value, nvr) : NULL;
+    PyObject* vrs = tuple_of(nvr, vr, NULL);
+    PyObject* values = vrs ? tuple_of(nvr, NULL, value) : NULL;
     PyObject* res = (vrs && values) ? PyObject_CallFunctionObjArgs(f->set_real, vrs, values, NULL) : NULL;
     Py_XDECREF(vrs);
     Py_XDECREF(values);
@@ -400,12 +389,15 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
         return fmi2Fatal;
     PyGILState_STATE g = PyGILState_Ensure();
     fmi2Status status = fmi2OK;
-    PyObject* vrs = vr_tuple(vr, nvr);
+    PyObject* vrs = tuple_of(nvr, vr, NULL);
     PyObject* res = vrs ? PyObject_CallFunctionObjArgs(f->get_real, vrs, NULL) : NULL;
     Py_XDECREF(vrs);
     if (res && PyList_Check(res) && PyList_Size(res) == (Py_ssize_t)nvr) {
-        for (size_t i = 0; i < nvr; i++)
+        for (size_t i = 0; i < nvr; i++) {
             value[i] = PyFloat_AsDouble(PyList_GetItem(res, (Py_ssize_t)i));
+            if (value[i] == -1.0 && PyErr_Occurred())
+                break;                               /* not a number: reported below */
+        }
     } else if (res) {
         PyErr_Format(PyExc_TypeError, "get_real returned %R, expected a list of %zu numbers", res, nvr);
     }
