@@ -115,13 +115,12 @@ def measure(t_end, repeat, fmu_dir, work, log=print) -> dict:
     fmu_runs = runs["fmu_sampled"]
     overhead = [_wall(r) - sum(r["fmu_time_s"].values()) for r in fmu_runs]
     algorithm = [o - r["recorder_time_s"] - r["recorder_wait_time_s"] for o, r in zip(overhead, fmu_runs)]
+    # per FMU step: the median over the runs of each (one run's slow spell moves one sample only)
+    def us_per_step(rs, comp):
+        return statistics.median(1e6 * r["fmu_time_s"][comp] / r["do_step_calls"][comp] for r in rs)
     per_step = {}
-    def median_run(rs):
-        return sorted(rs, key=_wall)[len(rs) // 2]
-    fmu_med, inproc_med = median_run(runs["fmu_sampled"]), median_run(runs["in_process"])
-    for comp, calls in fmu_med["do_step_calls"].items():
-        fmu_us = 1e6 * fmu_med["fmu_time_s"][comp] / calls
-        own_us = 1e6 * inproc_med["fmu_time_s"][comp] / inproc_med["do_step_calls"][comp]
+    for comp, calls in fmu_runs[0]["do_step_calls"].items():
+        fmu_us, own_us = us_per_step(fmu_runs, comp), us_per_step(runs["in_process"], comp)
         per_step[comp] = {"fmu_us_per_step": fmu_us, "component_us_per_step": own_us,
                           "fmi_overhead_us_per_step": fmu_us - own_us, "do_step_calls": calls}
     pairs = [_wall(f) / _wall(i) for f, i in zip(runs["fmu_sampled"], runs["in_process"])]

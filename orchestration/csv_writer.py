@@ -2,7 +2,8 @@
 
 Run as a script (``python -I -S csv_writer.py RESULTS.csv COLUMNS``) it reads from stdin
 one header line, then rows of ``COLUMNS`` native float64 values, and writes the CSV as the
-rows arrive, flushing after every chunk. At end of input it writes what is left and exits 0.
+rows arrive, flushing after every chunk. At end of input it writes what is left, closes the
+file, writes :data:`DONE` to stdout and exits 0.
 It needs only the standard library (no package import, no site), so it starts in ~15 ms,
 and it formats on a core of its own while the co-simulation runs. Ctrl-C does not reach it
 (own session): the recorder closes its input and it finishes the file.
@@ -12,6 +13,9 @@ import os
 import sys
 from array import array
 
+#: Written to stdout once the file is complete and closed: the recorder waits for this, not for
+#: the process to exit (~0.6 ms later).
+DONE = b"done\n"
 #: Bytes read from the pipe at a time (a multiple of 8; the recorder sends ~30 kB per flush).
 READ_CHUNK = 1 << 16
 
@@ -52,6 +56,8 @@ def main(argv) -> int:
     path, columns = argv[1], int(argv[2])
     with open(path, "w", newline="\n") as sink:
         serve(sys.stdin.buffer, sink, columns)
+    sys.stdout.buffer.write(DONE)
+    sys.stdout.buffer.flush()
     return 0
 
 

@@ -177,7 +177,7 @@ class Master:
 
     def _feed_plan(self, i, k, comm):
         """What feeding slave i at tick k does: (groups that move, setter, input positions or None
-        for all, the groups whose values are sent).
+        for all, the groups whose values are sent, the one group sent alone or None).
 
         A slave with ``set_some_inputs(positions, values)`` is sent only the values that moved
         (none: no call); FMI inputs keep their values until set again, so nothing else changes.
@@ -186,17 +186,21 @@ class Master:
         moves = tuple((g, s, pick) for g, (s, pick, _) in enumerate(groups) if k % comm[s] == 0)
         slave = self.slaves[i]
         if not groups:
-            return (), None, None, ()
+            return (), None, None, (), None
         if len(moves) == len(groups) or not hasattr(slave, "set_some_inputs"):
-            return moves, slave.set_inputs, None, tuple(range(len(groups)))
-        if not moves:
-            return (), None, None, ()
-        return (moves, slave.set_some_inputs, tuple(itertools.chain.from_iterable(groups[g][2] for g, _, _ in moves)),
-                tuple(g for g, _, _ in moves))
+            setter, positions, sent = slave.set_inputs, None, tuple(range(len(groups)))
+        elif not moves:
+            return (), None, None, (), None
+        else:
+            setter, sent = slave.set_some_inputs, tuple(g for g, _, _ in moves)
+            positions = tuple(itertools.chain.from_iterable(groups[g][2] for g in sent))
+        return moves, setter, positions, sent, sent[0] if len(sent) == 1 else None
 
     def _schedule(self, k, comm):
-        """The work of tick k, the same at every tick of the same phase: [(due slave, its feed plan)]."""
-        return [(i, self._feed_plan(i, k, comm)) for i in range(len(self.slaves)) if k % comm[i] == 0]
+        """The work of tick k, the same at every tick of the same phase: ([(due slave, its feed
+        plan)], the due slaves)."""
+        plans = [(i, self._feed_plan(i, k, comm)) for i in range(len(self.slaves)) if k % comm[i] == 0]
+        return plans, tuple(i for i, _ in plans)
 
     def run(self, t_end: float, observers=(), progress=None) -> RunStats:
         """Initialise, then step until t_end (a whole number of base steps).
@@ -261,28 +265,30 @@ class Master:
         snap = None
         doing, t, k = None, t0, 0                             # (slave, call) under way, for the error
         setting = [(i, "set inputs") for i in range(n)]
+        watching = [(obs.every, obs.observe) for obs in observers]
         stepping = [(i, "doStep") for i in range(n)]
         try:
             for k in itertools.chain((0,), range(0, K, stride), (K,)):
                 initial = snap is None      # tick 0 is visited twice: first to set every input, then as a tick
                 t = t0 + k * h
                 if initial:
-                    schedule = [(i, self._feed_plan(i, 0, comm)) for i in range(n)]
+                    schedule, due = [(i, self._feed_plan(i, 0, comm)) for i in range(n)], range(n)
                 else:
-                    schedule = schedules.get(k % period)
-                    if schedule is None:
-                        schedule = schedules[k % period] = self._schedule(k, comm)
+                    entry = schedules.get(k % period)
+                    if entry is None:
+                        entry = schedules[k % period] = self._schedule(k, comm)
+                    schedule, due = entry
                 if not sampled and not initial:               # jacobi: everyone reads end-of-step values
-                    for _, (moves, _, _, _) in schedule:
+                    for _, (moves, _, _, _, _) in schedule:
                         for _, src, _ in moves:
                             if stale[src]:
                                 fetch(src, t)
-                for i, (moves, setter, positions, sent) in schedule:
+                for i, (moves, setter, positions, sent, alone) in schedule:
                     held = held_all[i]
                     for g, src, pick in moves:
                         held[g] = pick(fetch(src, t) if stale[src] else values[src])
                     if setter is not None:
-                        vals = held[sent[0]] if len(sent) == 1 else list(chain([held[g] for g in sent]))
+                        vals = held[alone] if alone is not None else list(chain([held[g] for g in sent]))
                         doing = setting[i]
                         c0 = clock()
                         if positions is None:
@@ -297,15 +303,15 @@ class Master:
                     snap = list(values)
                     continue
                 if record is not None:
-                    for i, _ in schedule:
+                    for i in due:
                         snap[i] = fetch(i, t) if stale[i] else values[i]
                     if k % record == 0 or k == K:
-                        for obs in observers:
-                            if k % obs.every == 0 or k == K:
-                                obs.observe(k, t, snap)
+                        for obs_every, observe in watching:
+                            if k % obs_every == 0 or k == K:
+                                observe(k, t, snap)
                 if k == K:
                     break
-                for i, _ in schedule:
+                for i in due:
                     doing = stepping[i]
                     c0 = clock()
                     steppers[i](t, step_size[i])

@@ -125,9 +125,10 @@ def run_system(system, out_dir, *, t_end=None, coupling="sampled", in_process=Fa
     params = parameter_values(system, slaves)
     (out_dir / "parameters.json").write_text(json.dumps(params, indent=2, sort_keys=True) + "\n")
     write_ssd(system, out_dir / SSD_NAME)
+    stop_tick = round((t_end - system.start_time) / system.base_step)
     recorder = CsvRecorder(out_dir / "results.csv" if results_csv else None, master.names, master.outputs, every,
-                           system.base_step)
-    update, close_bar = _progress_bar(round((t_end - system.start_time) / system.base_step)) if progress else (None, lambda: None)
+                           system.base_step, stop_tick=stop_tick)
+    update, close_bar = _progress_bar(stop_tick) if progress else (None, lambda: None)
     status, error, interrupted = "ok", None, False
     try:
         master.run(t_end, [recorder], update)

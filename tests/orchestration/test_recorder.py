@@ -72,3 +72,36 @@ def test_input_ending_inside_a_row_is_refused():
     with pytest.raises(SystemExit, match="inside a row"):
         csv_writer.serve(source, sink, 2)
     assert sink.getvalue() == "time,a\n1.0,2.0\n"          # the whole row before it is written
+
+
+def _lines(path):
+    return path.read_text().count("\n") - 1             # rows on disk (less the header)
+
+
+def test_the_last_second_reaches_the_file_in_tenths_when_the_stop_tick_is_known(tmp_path):
+    # base step 10 ms, a row every tick: flushes every 100 ticks (1 s), in the last second
+    # (from tick 150 of 250) every 10 ticks; the in-process formatter writes at each flush
+    rows = _rows(246)
+    known = CsvRecorder(tmp_path / "k.csv", NAMES, OUTPUTS, every=1, base_step=0.01, writer_process=False,
+                        stop_tick=250)
+    unknown = CsvRecorder(tmp_path / "u.csv", NAMES, OUTPUTS, every=1, base_step=0.01, writer_process=False)
+    for k, (a, b) in enumerate(rows):
+        known.observe(k, k * 0.01, [a, b])
+        unknown.observe(k, k * 0.01, [a, b])
+    # rows 0..200 after the flush at tick 200, then 210, 220, 230, 240 with the stop tick known
+    assert (_lines(tmp_path / "k.csv"), _lines(tmp_path / "u.csv")) == (241, 201)
+    known.close()
+    unknown.close()
+    assert (tmp_path / "k.csv").read_bytes() == (tmp_path / "u.csv").read_bytes()
+    assert _lines(tmp_path / "k.csv") == 246
+
+
+def test_the_writer_reports_the_file_complete_on_stdout(tmp_path):
+    import subprocess
+    import sys
+    target = tmp_path / "w.csv"
+    body = array("d", [0.5, 1.5, 2.5, 3.5]).tobytes()
+    proc = subprocess.run([sys.executable, "-I", "-S", csv_writer.__file__, str(target), "2"],
+                          input=b"t,a\n" + body, capture_output=True, timeout=60)
+    assert (proc.returncode, proc.stdout) == (0, csv_writer.DONE)
+    assert target.read_text() == "t,a\n0.5,1.5\n2.5,3.5\n"
