@@ -339,6 +339,8 @@ class FmuSlave:
                                            address(self._do_step), self.fmu.component, _python_hosted(self.md))
             self._all_inputs = self._native.refs(self._in_vr)
             self._out_refs = self._native.refs([self.variables[n].valueReference for n in outputs])
+            self._native_set, self._native_get = self._native.set_real, self._native.get_real
+            self._native_step = self._native.do_step
 
     def initialize(self, start_time: float) -> None:
         self._t = start_time
@@ -365,26 +367,31 @@ class FmuSlave:
         if status > fmi2Warning:
             self._fail(call, call, status, self._t, seen)
 
-    def _fmi_native(self, call, fn, a, b):
-        seen = len(self.messages)
-        try:
-            return fn(a, b)
-        except _fmi2call.StatusError as exc:
+    def _native_failed(self, call, exc, seen):
+        """Raise the SimulationError of a native call that raised ``exc`` (logged messages from ``seen`` on)."""
+        if isinstance(exc, _fmi2call.StatusError):
             self._fail(call, call, exc.args[0], self._t, seen)
-        except Exception as exc:            # noqa: BLE001 - see _raised
-            self._raised(call, exc)
+        self._raised(call, exc)
 
     def _send(self, part, values) -> None:
-        if self._native is not None:
-            self._fmi_native("fmi2SetReal", self._native.set_real, part, values)
-            return
+        """fmi2SetReal through ctypes (the fallback)."""
         vr, nc, buf, pack = part
         pack(buf, 0, *values)
         self._fmi("fmi2SetReal", self._set_real, vr, nc, buf)
 
+    # The native way has one Python frame per call (the hot path: ~27 000 calls a run); the
+    # error handling is called only when a call failed.
     def set_inputs(self, values) -> None:
-        if self._in_n:
+        if not self._in_n:
+            return
+        if self._native is None:
             self._send(self._all_inputs, values)
+            return
+        seen = len(self.messages)
+        try:
+            self._native_set(self._all_inputs, values)
+        except Exception as exc:            # noqa: BLE001 - see _native_failed
+            self._native_failed("fmi2SetReal", exc, seen)
 
     def set_some_inputs(self, positions, values) -> None:
         """Set the bound inputs at ``positions`` (indices into the ``bind`` order) only."""
@@ -392,26 +399,41 @@ class FmuSlave:
         if part is None:
             vrs = [self._in_vr[j] for j in positions]
             part = self._some[positions] = self._native.refs(vrs) if self._native is not None else _input_part(vrs)
-        self._send(part, values)
+        if self._native is None:
+            self._send(part, values)
+            return
+        seen = len(self.messages)
+        try:
+            self._native_set(part, values)
+        except Exception as exc:            # noqa: BLE001 - see _native_failed
+            self._native_failed("fmi2SetReal", exc, seen)
 
     def get_outputs(self) -> list:
         if not self._out_n:
             return []
-        if self._native is not None:
-            return self._fmi_native("fmi2GetReal", self._native.get_real, self._out_refs, None)
-        self._fmi("fmi2GetReal", self._get_real, self._out_vr, self._out_nc, self._out_buf)
-        return self._out_view.tolist()
+        if self._native is None:
+            self._fmi("fmi2GetReal", self._get_real, self._out_vr, self._out_nc, self._out_buf)
+            return self._out_view.tolist()
+        seen = len(self.messages)
+        try:
+            return self._native_get(self._out_refs, None)
+        except Exception as exc:            # noqa: BLE001 - see _native_failed
+            self._native_failed("fmi2GetReal", exc, seen)
 
     def do_step(self, t: float, h: float) -> None:
         if self._in_init:
             self._leave_init()
         self._t = t
-        if self._native is not None:
-            self._fmi_native("fmi2DoStep", self._native.do_step, t, h)
-        else:
+        if self._native is None:
             ct, ch = self._step_args              # reused: setting .value costs a quarter of a new c_double
             ct.value, ch.value = t, h
             self._fmi("fmi2DoStep", self._do_step, ct, ch, fmi2True)
+        else:
+            seen = len(self.messages)
+            try:
+                self._native_step(t, h)
+            except Exception as exc:        # noqa: BLE001 - see _native_failed
+                self._native_failed("fmi2DoStep", exc, seen)
         self._t = t + h
 
     def terminate(self) -> None:

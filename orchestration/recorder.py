@@ -2,10 +2,11 @@
 
 Formatting floats as text is the recorder's whole cost (~0.5 us a value, 36 values a row).
 So the run only appends the values to a list and, once per :data:`FLUSH_INTERVAL_S` of
-simulated time, sends them as raw float64 to a writer process (``csv_writer.py``) that
-formats them on another core. If that process cannot be started the recorder formats in
-this process instead (:data:`WRITER_PROCESS` = False forces it); the CSV is the same, byte
-for byte, either way.
+simulated time (:data:`FINAL_FLUSH_INTERVAL_S` in the last one), sends them as raw float64
+to a writer process (``csv_writer.py``) that formats them on another core; at close the run
+waits for the writer's word that the file is complete. If that process cannot be started
+the recorder formats in this process instead (:data:`WRITER_PROCESS` = False forces it); the
+CSV is the same, byte for byte, either way.
 """
 
 import os

@@ -103,10 +103,11 @@ def test_a_python_error_on_the_fast_path_is_fatal_with_its_message(fmu_dir, need
     slave.bind(["tau1", "tau2"], ["x_r"])
     slave.initialize(0.0)
     slave.do_step(0.0, 1e-3)
-    bad = slave._native.refs([987654]) if slave._native is not None else _input_part([987654])
+    # the inputs at position 0 point to a value reference the FMU does not have
+    slave._some[(0,)] = slave._native.refs([987654]) if slave._native is not None else _input_part([987654])
     fatal = r"(?s)fmi2SetReal .*Fatal py exception encountered: \[setReal\].*KeyError\(987654\)"
     with pytest.raises(SimulationError, match=fatal):
-        slave._send(bad, [1.0])                                    # no such value reference
+        slave.set_some_inputs((0,), [1.0])
     assert slave._fatal                                            # fmi2Fatal, as pythonfmu reports a raise
     with pytest.raises(SimulationError, match="fmi2DoStep"):      # and the instance stays dead
         slave.do_step(1e-3, 1e-3)

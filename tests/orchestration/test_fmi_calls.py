@@ -48,7 +48,8 @@ def test_both_ways_name_the_failing_call(fmu_dir, monkeypatch, ctypes_calls):
     slave.terminate()
 
 
-def test_the_extension_checks_its_arguments(fmu_dir, native):
+def test_the_extension_checks_its_arguments(fmu_dir, native, monkeypatch):
+    monkeypatch.delenv(fmu_slave.CTYPES_VARIABLE, raising=False)       # the extension, even where ctypes is forced
     slave = FmuSlave("Plant", fmu_dir / "Plant.fmu", {})
     slave.bind(["tau1", "tau2"], ["x_r"])
     slave.initialize(0.0)
