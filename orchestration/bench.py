@@ -217,31 +217,40 @@ def machine_ceiling(spec, fmu_dir, runs, work) -> dict:
     return {"seconds_per_run_alone": alone, "seconds_per_run_two_at_once": together, "speedup": 2 * alone / together}
 
 
-def sweep_throughput(t_end, runs, fmu_dir, work, log=print) -> dict:
-    """Runs per second of one sweep of ``runs`` noise seeds on a warmed-up local cluster of 1 and 2
-    workers, and the ceiling two plain processes reach on this machine (:func:`machine_ceiling`)."""
+def sweep_throughput(t_end, runs, fmu_dir, work, repeat=DEFAULT_REPEAT, log=print) -> dict:
+    """Runs per second of a sweep of ``runs`` noise seeds on warmed-up local clusters of 1 and 2
+    workers, ``repeat`` times each, interleaved (1 2 1 2 ...: a slow spell of the machine slows
+    both alike), and the ceiling two plain processes reach on this machine (:func:`machine_ceiling`).
+    The speedup is the ratio of the median rates; the ratio of each pair is kept too."""
+    from contextlib import ExitStack
     from .sweep import local_cluster, run_sweep
     from .sweep_spec import parse_spec
     def spec(n, name):
         return parse_spec({"sweep": {"name": name, "t_end": t_end}, "fixed": {"KinematicCompensator.noise": True},
                            "axes": {"KinematicCompensator.seed": {"range": {"start": 1, "stop": n}}}})
-    out = {}
-    for workers in (1, 2):
-        with local_cluster(workers) as cluster:
+    rates = {1: [], 2: []}
+    with ExitStack() as stack:
+        clusters = {n: stack.enter_context(local_cluster(n)) for n in rates}
+        for n, cluster in clusters.items():
             # warm up: every worker imports triwheel and unpacks the FMUs before the clock starts
-            run_sweep(spec(workers, "warmup"), Path(work) / f"warmup{workers}", scheduler=cluster.scheduler_address,
+            run_sweep(spec(n, "warmup"), Path(work) / f"warmup{n}", scheduler=cluster.scheduler_address,
                       fmu_dir=fmu_dir, plots=False)
-            t0 = time.perf_counter()
-            result = run_sweep(spec(runs, "bench"), Path(work) / f"sweep{workers}",
-                               scheduler=cluster.scheduler_address, fmu_dir=fmu_dir, plots=False)
-            wall = time.perf_counter() - t0
-        if result["failed"]:
-            raise MeasurementFailed(f"sweep with {workers} worker(s): {result['failed']} of {runs} runs failed "
-                                    f"(first: {next(r['error'] for r in result['rows'] if r['status'] != 'ok')})")
-        out[f"{workers}_workers"] = {"runs": runs, "wall_time_s": wall, "runs_per_s": runs / wall,
-                                     "failed": result["failed"]}
-        log(f"bench: sweep with {workers} worker(s): {runs / wall:.2f} runs/s")
-    out["speedup"] = out["2_workers"]["runs_per_s"] / out["1_workers"]["runs_per_s"]
+        for r in range(repeat):
+            for n, cluster in clusters.items():
+                t0 = time.perf_counter()
+                result = run_sweep(spec(runs, "bench"), Path(work) / f"sweep{n}-{r}",
+                                   scheduler=cluster.scheduler_address, fmu_dir=fmu_dir, plots=False)
+                wall = time.perf_counter() - t0
+                if result["failed"]:
+                    first = next(row["error"] for row in result["rows"] if row["status"] != "ok")
+                    raise MeasurementFailed(f"sweep with {n} worker(s): {result['failed']} of {runs} runs "
+                                            f"failed (first: {first})")
+                rates[n].append(runs / wall)
+            log(f"bench: sweep {r + 1}/{repeat}: {rates[1][-1]:.2f} runs/s with 1 worker, "
+                f"{rates[2][-1]:.2f} with 2")
+    out = {f"{n}_workers": {"runs": runs, "runs_per_s": _stats(rs)} for n, rs in rates.items()}
+    out["speedup"] = out["2_workers"]["runs_per_s"]["median"] / out["1_workers"]["runs_per_s"]["median"]
+    out["pair_speedups"] = [b / a for a, b in zip(rates[1], rates[2])]
     out["two_plain_processes"] = machine_ceiling(spec(runs, "ceiling"), fmu_dir, runs, work)
     log(f"bench: two plain processes: x{out['two_plain_processes']['speedup']:.2f} (the machine's ceiling)")
     return out
@@ -264,9 +273,12 @@ def _table(report) -> str:
     sw = report.get("sweep_throughput")
     if sw:
         lines.append("")
-        lines.append(f"sweep of {sw['1_workers']['runs']} runs: {sw['1_workers']['runs_per_s']:.2f} runs/s with 1 worker, "
-                     f"{sw['2_workers']['runs_per_s']:.2f} with 2 (x{sw['speedup']:.2f}); two plain processes "
-                     f"without Dask: x{sw['two_plain_processes']['speedup']:.2f}")
+        one, two = sw["1_workers"]["runs_per_s"], sw["2_workers"]["runs_per_s"]
+        lines.append(f"sweep of {sw['1_workers']['runs']} runs, {len(one['runs'])} times (median, min-max): "
+                     f"{one['median']:.2f} ({one['min']:.2f}-{one['max']:.2f}) runs/s with 1 worker, "
+                     f"{two['median']:.2f} ({two['min']:.2f}-{two['max']:.2f}) with 2 (x{sw['speedup']:.2f}; "
+                     f"pairs {min(sw['pair_speedups']):.2f}-{max(sw['pair_speedups']):.2f}); two plain "
+                     f"processes without Dask: x{sw['two_plain_processes']['speedup']:.2f}")
     r = report["ratios"]
     lines.append("")
     lines.append(f"FMU / in-process: {r['fmu_sampled_over_in_process']:.3f} (medians), "
@@ -316,6 +328,7 @@ def _measure_all(report, t_end, args, fmu_dir, work, log) -> None:
     report["targets"]["faster_than_libcosim_and_ecos"] = {
         "value": report["wall_time_s"]["fmu_sampled"]["median"] / fastest, "target": 1.0,
         "met": report["wall_time_s"]["fmu_sampled"]["median"] < fastest}
-    report["sweep_throughput"] = sweep_throughput(t_end, 4 if args.quick else SWEEP_RUNS, fmu_dir, work, log=log)
+    report["sweep_throughput"] = sweep_throughput(t_end, 4 if args.quick else SWEEP_RUNS, fmu_dir, work,
+                                                  repeat=args.repeat, log=log)
     report["targets"]["two_workers_speedup"] = {"value": report["sweep_throughput"]["speedup"], "target": 1.8,
                                                 "met": report["sweep_throughput"]["speedup"] >= 1.8}

@@ -197,12 +197,14 @@ LOCAL_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False,
 
 
 def local_cluster(n_workers: int, **kwargs):
-    """A LocalCluster of ``n_workers`` single-threaded worker processes, without the profiler."""
+    """A LocalCluster of ``n_workers`` single-threaded worker processes, without the profiler and
+    without a dashboard. The scheduler's HTTP server (health routes) always starts: on a free
+    port of this host only, so that two clusters on one machine do not compete for 8787 (and warn)."""
     import dask
     from dask.distributed import LocalCluster
     with dask.config.set(LOCAL_CLUSTER_CONFIG):
         return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                            **kwargs)
+                            scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"}, **kwargs)
 
 
 def _check_workers(client):

@@ -25,7 +25,12 @@ def test_bench_quick_writes_json(fmu_dir, tmp_path, capsys):
     assert ratios["fmu_sampled_over_in_process_fastest"] == walls["fmu_sampled"]["min"] / walls["in_process"]["min"]
     pairs = sorted(report["pair_ratios"]["fmu_sampled_over_in_process"])
     assert ratios["fmu_sampled_over_in_process_pair_median"] == pairs[len(pairs) // 2]     # an odd count
-    ceiling = report["sweep_throughput"]["two_plain_processes"]
+    sweep = report["sweep_throughput"]
+    one, two = sweep["1_workers"]["runs_per_s"], sweep["2_workers"]["runs_per_s"]
+    assert len(one["runs"]) == len(two["runs"]) == len(sweep["pair_speedups"]) == DEFAULT_REPEAT
+    assert sweep["speedup"] == two["median"] / one["median"] and one["min"] <= one["median"] <= one["max"]
+    assert sweep["pair_speedups"] == [b / a for a, b in zip(one["runs"], two["runs"])]
+    ceiling = sweep["two_plain_processes"]
     assert ceiling["seconds_per_run_alone"] > 0 and ceiling["speedup"] == pytest.approx(
         2 * ceiling["seconds_per_run_alone"] / ceiling["seconds_per_run_two_at_once"])
     assert all(isinstance(t["met"], bool) for t in report["targets"].values())
