@@ -31,6 +31,11 @@ TARGETS = {"fmu_sampled_over_in_process": 1.2, "master_overhead_fraction": 0.10,
 SWEEP_RUNS = 16
 #: Runs per measurement: five medians are steadier than three on a machine whose speed wanders.
 DEFAULT_REPEAT = 5
+#: The four loop measurements (a quarter second each; the first two targets rest on them) run
+#: this many times --repeat: a median of 15 stays put when a slow spell of the machine catches
+#: a few runs in a row, one of 5 did not (the FMU / in-process ratio came out 1.09-1.24 in three
+#: bench runs of the same code, with the ratio of the fastest runs at 1.09-1.13).
+LOOP_RUNS_PER_REPEAT = 3
 #: jacobi needs a softer steering gain to stay stable (docs/coupling.md).
 JACOBI_OVERRIDES = {"DynamicController": {"K_s2": 5.0}}
 
@@ -49,7 +54,8 @@ class MeasurementFailed(TriwheelError):
 def add_arguments(parser):
     parser.add_argument("--quick", action="store_true", help=f"{QUICK_T_END:g} simulated seconds instead of 45")
     parser.add_argument("--repeat", type=int, default=DEFAULT_REPEAT,
-                        help=f"runs per measurement (default {DEFAULT_REPEAT}, at least 3)")
+                        help=f"runs per measurement (default {DEFAULT_REPEAT}, at least 3; the four loops: "
+                             f"{LOOP_RUNS_PER_REPEAT} x as many)")
     parser.add_argument("--out", type=Path, help="write the results as JSON here")
     parser.add_argument("--fmu-dir", type=Path, help="FMUs to use (default: build into a temporary folder)")
 
@@ -101,7 +107,7 @@ def measure(t_end, repeat, fmu_dir, work, log=print) -> dict:
             ("in_process_jacobi", system.with_parameters(JACOBI_OVERRIDES), "jacobi", True)]
     # interleaved (A B C D A B C D ...): a machine that slows down for a while slows every kind alike
     try:
-        for _ in range(repeat):
+        for _ in range(repeat * LOOP_RUNS_PER_REPEAT):
             for name, sys_, coupling, in_process in plan:
                 summary = _one(sys_, t_end, coupling, in_process, fmu_dir, work)
                 runs.setdefault(name, []).append(summary)
@@ -143,6 +149,7 @@ def measure(t_end, repeat, fmu_dir, work, log=print) -> dict:
         value = ratios[key]
         targets[key] = {"value": value, "target": target, "met": value <= target if lower_is_better else value >= target}
     return {"machine": machine(), "scenario": {"system": system.origin, "t_end_s": t_end, "repeat": repeat,
+                                               "loop_runs": repeat * LOOP_RUNS_PER_REPEAT,
                                                "record_interval_s": 0.01, "jacobi_overrides": JACOBI_OVERRIDES},
             "wall_time_s": res, "master_overhead_s": _stats(overhead), "master_algorithm_s": _stats(algorithm),
             "per_fmu_step": per_step,

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from triwheel.orchestration.bench import DEFAULT_REPEAT
+from triwheel.orchestration.bench import DEFAULT_REPEAT, LOOP_RUNS_PER_REPEAT
 from triwheel.orchestration.cli import main
 
 pytestmark = pytest.mark.fmu
@@ -16,11 +16,12 @@ def test_bench_quick_writes_json(fmu_dir, tmp_path, capsys):
     report = json.loads(out.read_text())
     for name in ("in_process", "fmu_sampled", "fmu_jacobi"):
         v = report["wall_time_s"][name]
-        assert len(v["runs"]) == DEFAULT_REPEAT and v["min"] <= v["median"] <= v["max"] and v["min"] > 0
+        assert len(v["runs"]) == DEFAULT_REPEAT * LOOP_RUNS_PER_REPEAT and v["min"] <= v["median"] <= v["max"] > 0
     assert set(report["per_fmu_step"]) == {"Plant", "DynamicController", "KinematicCompensator"}
     assert report["per_fmu_step"]["Plant"]["do_step_calls"] == 200          # 2 s coalesced to 10 ms steps
     assert set(report["targets"]) >= {"fmu_sampled_over_in_process", "master_overhead_fraction"}
-    assert len(report["pair_ratios"]["fmu_sampled_over_in_process"]) == DEFAULT_REPEAT
+    assert len(report["pair_ratios"]["fmu_sampled_over_in_process"]) == DEFAULT_REPEAT * LOOP_RUNS_PER_REPEAT
+    assert len(report["engines"]["libcosim"]["runs"]) == DEFAULT_REPEAT
     ratios, walls = report["ratios"], report["wall_time_s"]
     assert ratios["fmu_sampled_over_in_process_fastest"] == walls["fmu_sampled"]["min"] / walls["in_process"]["min"]
     pairs = sorted(report["pair_ratios"]["fmu_sampled_over_in_process"])
