@@ -84,20 +84,22 @@ def _stage_package(root: Path, spec: FmuSpec, package: str) -> Path:
 _FRONT_REPORT = "triwheel-front:"
 
 
-def build_fmu(spec: FmuSpec, out_dir: Path) -> tuple:
+def build_fmu(spec: FmuSpec, out_dir: Path, front_binary=None) -> tuple:
     """Build one FMU into ``out_dir`` (in a child process): (its path, '' or why the C front is not in it).
 
     pythonfmu imports the slave script to write the model description; doing that in
     a child keeps those modules (whose files are deleted after the build) out of this
-    process, where a later FMU instance would otherwise pick them up.
+    process, where a later FMU instance would otherwise pick them up. ``front_binary``: the
+    C front compiled already (``front.compiled``); None: the child compiles it.
     """
     out_dir = Path(out_dir).resolve()
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise BuildError(f"FMU folder {str(out_dir)!r} cannot be created: {exc.strerror}") from None
-    code = "import sys; from triwheel.fmus.build import _build_here; _build_here(sys.argv[1], sys.argv[2])"
-    proc = subprocess.run([sys.executable, "-c", code, spec.model, str(out_dir)], capture_output=True, text=True)
+    code = "import sys; from triwheel.fmus.build import _build_here; _build_here(*sys.argv[1:])"
+    proc = subprocess.run([sys.executable, "-c", code, spec.model, str(out_dir), str(front_binary or "")],
+                          capture_output=True, text=True)
     if proc.returncode != 0:
         last = (proc.stderr.strip().splitlines() or ["no message"])[-1]
         raise BuildError(f"building {spec.model}.fmu in {out_dir} failed: {last}")
@@ -112,7 +114,7 @@ def _front_report(stdout: str) -> str:
     return "the build did not report on the C front"
 
 
-def _build_here(model: str, out_dir: str) -> None:
+def _build_here(model: str, out_dir: str, front_binary: str = "") -> None:
     """Stage the sources with build-unique module names and run pythonfmu (called in a child process)."""
     from pythonfmu import FmuBuilder
     spec = next(s for s in FMUS if s.model == model)
@@ -126,7 +128,7 @@ def _build_here(model: str, out_dir: str) -> None:
         _stage_package(tmp, spec, package)
         path = FmuBuilder.build_FMU(script, dest=Path(out_dir) / f"{spec.model}.fmu", project_files=[tmp / package],
                                     canGetAndSetFMUstate=True, canSerializeFMUstate=True)
-    print(_FRONT_REPORT, front.attach(Path(path), spec.model), flush=True)
+    print(_FRONT_REPORT, front.attach(Path(path), spec.model, front_binary or None), flush=True)
     normalize_zip(Path(path))
 
 
@@ -152,13 +154,15 @@ def build_all(out_dir=DEFAULT_FMU_DIR, log=print) -> list:
     """Build every FMU into ``out_dir``; writes a stamp with the source digest."""
     out_dir = Path(out_dir)
     paths, without_front = [], {}
-    for spec in FMUS:
-        path, reason = build_fmu(spec, out_dir)
-        paths.append(path)
-        if reason:
-            without_front[path.name] = reason
-        if log:
-            log(f"built {path}" + (f" (without the C front: {reason})" if reason else ""))
+    with tempfile.TemporaryDirectory(prefix="triwheel_front_") as tmp:
+        binary, _ = front.compiled(Path(tmp))      # once for all FMUs (each child says why not, if not)
+        for spec in FMUS:
+            path, reason = build_fmu(spec, out_dir, binary)
+            paths.append(path)
+            if reason:
+                without_front[path.name] = reason
+            if log:
+                log(f"built {path}" + (f" (without the C front: {reason})" if reason else ""))
     (out_dir / _STAMP).write_text(json.dumps({"digest": source_digest(), "fmus": [p.name for p in paths],
                                               "without_fmi_front": without_front}, indent=2) + "\n")
     return paths

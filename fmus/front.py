@@ -59,25 +59,42 @@ def compile_front(out: Path) -> None:
         raise RuntimeError(f"compiling {SOURCE.name} failed: {(proc.stderr.strip() or 'no message')[:500]}")
 
 
-def attach(fmu: Path, model_identifier: str) -> str:
-    """Add the front to the FMU file ``fmu``; returns '' when added, else the reason it was not."""
+def compiled(folder: Path):
+    """The front compiled once into ``folder`` for several FMUs: (its path, '') or (None, why not)."""
+    reason = why_not()
+    if reason:
+        return None, reason
+    out = Path(folder) / "fmi2_front.so"
+    try:
+        compile_front(out)
+    except RuntimeError as exc:
+        return None, str(exc)
+    return out, ""
+
+
+def attach(fmu: Path, model_identifier: str, binary=None) -> str:
+    """Add the front to the FMU file ``fmu``; returns '' when added, else the reason it was not.
+
+    ``binary``: the front already compiled (:func:`compiled`); None compiles it here."""
     reason = why_not()
     if reason:
         return reason
-    binary = f"binaries/{PLATFORM}/{model_identifier}.so"
+    name = f"binaries/{PLATFORM}/{model_identifier}.so"
     with zipfile.ZipFile(fmu) as z:
         entries = {i.filename: z.read(i) for i in z.infolist() if not i.is_dir()}
-    if binary not in entries:
-        return f"{fmu.name} has no {binary}"
-    with tempfile.TemporaryDirectory(prefix="triwheel_front_") as tmp:
-        out = Path(tmp) / f"{model_identifier}.so"
-        try:
-            compile_front(out)
-        except RuntimeError as exc:        # an unusual compiler: the FMU still works without the front
-            return str(exc)
-        entries[f"binaries/{PLATFORM}/{model_identifier}{REAL_SUFFIX}"] = entries[binary]
-        entries[binary] = out.read_bytes()
+    if name not in entries:
+        return f"{fmu.name} has no {name}"
+    if binary is None:
+        with tempfile.TemporaryDirectory(prefix="triwheel_front_") as tmp:
+            binary, reason = compiled(Path(tmp))
+            front_bytes = binary.read_bytes() if binary else None
+    else:
+        front_bytes = Path(binary).read_bytes()
+    if front_bytes is None:                # an unusual compiler: the FMU still works without the front
+        return reason
+    entries[f"binaries/{PLATFORM}/{model_identifier}{REAL_SUFFIX}"] = entries[name]
+    entries[name] = front_bytes
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
-        for name, data in entries.items():
-            z.writestr(name, data)
+        for entry, data in entries.items():
+            z.writestr(entry, data)
     return ""
