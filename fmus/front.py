@@ -86,8 +86,8 @@ def attach(fmu: Path, model_identifier: str, binary=None) -> str:
         return f"{fmu.name} has no {name}"
     if binary is None:
         with tempfile.TemporaryDirectory(prefix="triwheel_front_") as tmp:
-            binary, reason = compiled(Path(tmp))
-            front_bytes = binary.read_bytes() if binary else None
+            built, reason = compiled(Path(tmp))
+            front_bytes = built.read_bytes() if built else None
     else:
         front_bytes = Path(binary).read_bytes()
     if front_bytes is None:                # an unusual compiler: the FMU still works without the front
