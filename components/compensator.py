@@ -150,6 +150,10 @@ class KinematicCompensator:
             self.clock.n += 1
             self.y_c1 = self._y_c1
 
+    def start(self, t0: float) -> None:
+        """Set the start time: the block's clock counts from t0."""
+        self.clock.t0 = float(t0)
+
     def get_state(self):
         """(sample counter, y_c1)."""
         return (self.clock.n, self._y_c1)

@@ -119,6 +119,10 @@ class DynamicController:
         self.theta_hat1, self.theta_hat2, self.theta_hat3, self.theta_hat4 = theta_hat
         self._key = None
 
+    def start(self, t0: float) -> None:
+        """Set the start time: the block's clock counts from t0."""
+        self.clock.t0 = float(t0)
+
     def get_state(self):
         """(sample counter, theta_hat1..4)."""
         return (self.clock.n, *self._theta_hat)

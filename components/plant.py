@@ -136,6 +136,10 @@ class Plant:
         return (X, Y, th, ph, p3, u1, u2)
 
     # -- state ----------------------------------------------------------------
+    def start(self, t0: float) -> None:
+        """Set the start time: the block's clock counts from t0."""
+        self.clock.t0 = float(t0)
+
     def get_state(self):
         """(step counter, x_r, y_r, theta, phi, varphi_3, u1, u2)."""
         return (self.clock.n, *self._x)

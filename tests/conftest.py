@@ -4,7 +4,6 @@ import pytest
 
 from triwheel.orchestration import run_system, section_v_system
 
-
 @pytest.fixture(scope="session")
 def section_v_clean(tmp_path_factory):
     """The full Section V run in process, no noise (about 1.5 s)."""

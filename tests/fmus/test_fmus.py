@@ -10,8 +10,9 @@ from fmpy.validation import validate_fmu
 from triwheel.components import DynamicController, KinematicCompensator, Plant
 from triwheel.components.configure import PARAMETERS
 from triwheel.fmus.build import FMUS, build_all
-from triwheel.orchestration import Master, section_v_system
-from triwheel.orchestration.inprocess import InProcessSlave
+from triwheel.orchestration import section_v_system
+from triwheel.orchestration.core import Capabilities, Execution
+from triwheel.orchestration.study.models import in_process_slave
 
 from .fmi_driver import Driven
 
@@ -59,6 +60,8 @@ class Tap:
     def __init__(self, slave):
         self.slave, self.log = slave, []
         self.input_names, self.output_names = slave.input_names, slave.output_names
+        self.dependencies = slave.dependencies
+        self.capabilities = Capabilities(step_invariant=True)     # every input set at each communication point
 
     def bind(self, inputs, outputs):
         self.inputs, self.outputs = inputs, outputs
@@ -88,8 +91,8 @@ class Tap:
 def recorded():
     """Three seconds of the Section V loop in process, with every call of every slave recorded."""
     system = section_v_system().with_parameters({"KinematicCompensator": {"noise": True, "seed": 4}})
-    taps = {c.name: Tap(InProcessSlave(c.name, c.kind, c.parameters)) for c in system.components}
-    Master(system, taps).run(3.0)
+    taps = {c.name: Tap(in_process_slave(c)) for c in system.components}
+    Execution(system, taps).run(3.0)
     return system, taps
 
 
@@ -169,8 +172,8 @@ def test_invalid_parameter_fails_initialization_with_its_name(fmu_dir, model, pa
 
 
 def test_invalid_parameter_message_reaches_the_master(fmu_dir, tmp_path):
-    from triwheel.orchestration.errors import SimulationError
-    from triwheel.orchestration.fmu_slave import FmuSlave
+    from triwheel.orchestration.core.errors import SimulationError
+    from triwheel.orchestration.core.fmu_slave import FmuSlave
     slave = FmuSlave("Plant", fmu_dir / "Plant.fmu", {"m_p": -1.0})
     slave.bind([], ["x_r"])
     slave.initialize(0.0)
@@ -181,8 +184,8 @@ def test_invalid_parameter_message_reaches_the_master(fmu_dir, tmp_path):
 
 @pytest.mark.parametrize("value", [math.nan, math.inf])
 def test_non_finite_input_makes_dostep_fail_with_a_message(fmu_dir, value):
-    from triwheel.orchestration.errors import SimulationError
-    from triwheel.orchestration.fmu_slave import FmuSlave
+    from triwheel.orchestration.core.errors import SimulationError
+    from triwheel.orchestration.core.fmu_slave import FmuSlave
     slave = FmuSlave("Plant", fmu_dir / "Plant.fmu", {})
     slave.bind(["tau1", "tau2"], ["x_r"])
     slave.initialize(0.0)
@@ -219,7 +222,7 @@ def test_state_restores_inputs_and_internal_state(fmu_dir, model, inputs, step):
 
 
 def test_a_fixed_parameter_cannot_change_during_the_run(fmu_dir):
-    from triwheel.orchestration.fmu_slave import FmuSlave
+    from triwheel.orchestration.core.fmu_slave import FmuSlave
     slave = FmuSlave("Plant", fmu_dir / "Plant.fmu", {})
     slave.bind(["tau1"], ["x_r"])
     slave.initialize(0.0)

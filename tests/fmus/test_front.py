@@ -11,7 +11,7 @@ from fmpy.fmi1 import FMICallException
 from triwheel.fmus import front
 from triwheel.fmus.build import FMUS, build_fmu
 from triwheel.fmus.glue import HANDOVER_MODULE
-from triwheel.orchestration.fmu_slave import _input_part
+from triwheel.orchestration.core.fmu_calls import NativeCalls, _input_part
 
 from .fmi_driver import Driven
 
@@ -97,14 +97,15 @@ def test_the_front_reports_step_status_as_pythonfmu_does(fmu_dir, needs_front):
 
 
 def test_a_python_error_on_the_fast_path_is_fatal_with_its_message(fmu_dir, needs_front):
-    from triwheel.orchestration.errors import SimulationError
-    from triwheel.orchestration.fmu_slave import FmuSlave
+    from triwheel.orchestration.core.errors import SimulationError
+    from triwheel.orchestration.core.fmu_slave import FmuSlave
     slave = FmuSlave("Plant", fmu_dir / "Plant.fmu", {})
     slave.bind(["tau1", "tau2"], ["x_r"])
     slave.initialize(0.0)
     slave.do_step(0.0, 1e-3)
     # the inputs at position 0 point to a value reference the FMU does not have
-    slave._some[(0,)] = slave._native.refs([987654]) if slave._native is not None else _input_part([987654])
+    calls = slave._calls
+    calls._some[(0,)] = calls._calls.refs([987654]) if isinstance(calls, NativeCalls) else _input_part([987654])
     fatal = r"(?s)fmi2SetReal .*Fatal py exception encountered: \[setReal\].*KeyError\(987654\)"
     with pytest.raises(SimulationError, match=fatal):
         slave.set_some_inputs((0,), [1.0])

@@ -1,18 +1,34 @@
-"""An FMU runs in a Python that has only numpy, scipy and fmpy: no triwheel, no pythonfmu."""
+"""An FMU runs where neither triwheel nor pythonfmu is installed (numpy, scipy and fmpy only).
+
+The driver runs in a separate interpreter without its site-packages (``-I -S``), on a copy of
+them made of links to every installed distribution except triwheel and pythonfmu: whatever the
+FMU needs of either must travel inside it. No package index is needed.
+"""
 
 import json
+import os
+import site
 import subprocess
-import venv
+import sys
 
 import pytest
 
 pytestmark = pytest.mark.fmu
 
+#: Entries of site-packages left out of the bare copy: triwheel (installed or editable) and pythonfmu.
+LEFT_OUT = ("triwheel", "__editable__", "pythonfmu", "_triwheel")
+
 SCRIPT = r"""
 import json, sys
+sys.path.append(sys.argv[2])          # the bare site-packages
 try:
     import triwheel
     sys.exit("triwheel is importable in the bare environment")
+except ImportError:
+    pass
+try:
+    import pythonfmu
+    sys.exit("pythonfmu is importable in the bare environment")
 except ImportError:
     pass
 from fmpy import extract, read_model_description
@@ -41,21 +57,24 @@ print(json.dumps(out))
 """
 
 
-@pytest.fixture(scope="module")
-def bare_python(tmp_path_factory):
-    """A fresh virtual environment with numpy, scipy and fmpy only (installed from the package index)."""
-    env = tmp_path_factory.mktemp("bare-venv")
-    venv.create(env, with_pip=True, clear=True)
-    python = env / "bin" / "python"
-    subprocess.run([python, "-m", "pip", "install", "--quiet", "--disable-pip-version-check",
-                    "numpy", "scipy", "fmpy"], check=True, timeout=540)
-    return python
+@pytest.fixture
+def bare_site(tmp_path):
+    """A folder of links to this interpreter's site-packages, without triwheel and pythonfmu."""
+    bare = tmp_path / "bare-site-packages"
+    bare.mkdir()
+    for folder in site.getsitepackages():
+        for entry in os.scandir(folder):
+            name = entry.name.lower()
+            if name.startswith(LEFT_OUT) or name.endswith(".pth") or (bare / entry.name).exists():
+                continue
+            (bare / entry.name).symlink_to(entry.path)
+    return bare
 
 
-def test_fmus_run_without_triwheel(bare_python, fmu_dir, tmp_path):
+def test_fmus_run_without_triwheel(fmu_dir, tmp_path, bare_site):
     script = tmp_path / "drive.py"
     script.write_text(SCRIPT)
-    proc = subprocess.run([bare_python, "-I", script, str(fmu_dir)], capture_output=True, text=True, timeout=120,
+    proc = subprocess.run([sys.executable, "-I", "-S", script, str(fmu_dir), str(bare_site)], capture_output=True, text=True, timeout=120,
                           cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     got = json.loads(proc.stdout.strip().splitlines()[-1])
@@ -72,7 +91,8 @@ def test_fmus_run_without_triwheel(bare_python, fmu_dir, tmp_path):
             comp.do_step(k * step, step)
         comp.evaluate()
         expected[model] = {n: getattr(comp, n) for n in comp.outputs}
-    # The bare environment may hold other numpy/scipy releases than this one; libm-level
-    # differences would show in the last bits, so compare to 1e-12 relative.
+    # Another process of the same interpreter and libraries: the same arithmetic, but the
+    # comparison allows 1e-12 relative so that it also holds in an environment with other
+    # numpy/scipy releases (libm-level differences show in the last bits only).
     for model, values in expected.items():
         assert got[model] == pytest.approx(values, rel=1e-12, abs=1e-12), model

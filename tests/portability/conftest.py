@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from triwheel.orchestration import section_v_system
-from triwheel.orchestration.export import export_bundle
+from triwheel.orchestration.study.export import export_bundle
 
 #: The steering gain with which the jacobi loop (libcosim's algorithm) tracks (docs/coupling.md).
 SOFT_STEERING = {"DynamicController": {"K_s2": 5.0}}

@@ -16,13 +16,13 @@ direct-feedthrough FMU's outputs follow its inputs at every base step (pythonfmu
 evaluate outputs on fmi2GetReal from the inputs last set).
 """
 
-from triwheel.orchestration.inprocess import InProcessSlave
+from triwheel.orchestration.study.models import in_process_slave
 
 
 def run_ecos_schedule(system, n_ticks: int, every: int, observe) -> None:
     """Run ``n_ticks`` base steps; ``observe(k, t, {component: outputs})`` after every ``every``-th."""
     names = [c.name for c in system.components]
-    slaves = {c.name: InProcessSlave(c.name, c.kind, c.parameters) for c in system.components}
+    slaves = {c.name: in_process_slave(c) for c in system.components}
     factors = system.step_factors()
     feeds = {n: [] for n in names}
     for c in system.connections:

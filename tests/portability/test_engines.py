@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from triwheel.orchestration import run_system
-from triwheel.orchestration.inprocess import InProcessSlave
-from triwheel.orchestration.ssp import read_system
+from triwheel.orchestration.study.models import in_process_slave
+from triwheel.orchestration.core.ssp import read_system
 
+from ..system_packages import require
 from .conftest import T_COMPARE, load_csv, run_engine
 from .ecos_schedule import run_ecos_schedule
 
@@ -89,6 +90,7 @@ def _changes(values):
 
 
 def test_ecos_runs_per_fmu_rates_and_follows_its_documented_schedule(soft_bundle, triwheel_runs, tmp_path):
+    require("libtbb12")
     proc, summary = run_engine(soft_bundle, "ecos", tmp_path / "ecos", "--t-end", str(T_COMPARE),
                                "--record-interval", "0.001")
     assert proc.returncode == 0, proc.stderr
@@ -102,7 +104,7 @@ def test_ecos_runs_per_fmu_rates_and_follows_its_documented_schedule(soft_bundle
     assert _changes(ec["Plant.x_r"]) == STEPS["Plant"] - 1
     # The documented semantics (docs/portability.md), run on the in-process components: bit for bit.
     system, _ = read_system(soft_bundle.ssp)
-    names = {c.name: InProcessSlave(c.name, c.kind, {}).output_names for c in system.components}
+    names = {c.name: in_process_slave(c).output_names for c in system.components}
     rows = []
     run_ecos_schedule(system, round(T_COMPARE / system.base_step), 1,
                       lambda k, t, out: rows.append([v for c in system.components for v in out[c.name]]))

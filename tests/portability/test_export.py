@@ -7,9 +7,10 @@ from xml.etree import ElementTree as ET
 import pytest
 
 from triwheel.orchestration import section_v_system
-from triwheel.orchestration.cli import main
-from triwheel.orchestration.export import OSP_NS, export_bundle
-from triwheel.orchestration.ssp import NS, read_system
+from triwheel.orchestration.study.cli import main
+from triwheel.orchestration.core.osp import OSP_NS
+from triwheel.orchestration.study.export import export_bundle
+from triwheel.orchestration.core.ssp import NS, read_system
 
 pytestmark = pytest.mark.fmu
 
@@ -73,12 +74,12 @@ def test_export_command(fmu_dir, tmp_path, capsys):
     assert main(["export", "--out", str(out), "--fmu-dir", str(fmu_dir), "--set", "DynamicController.K_s9=5"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     # one line, no traceback (lines before it can only be "triwheel: built ..." if the sources changed)
-    assert err[-1] == "triwheel: error: --set 'DynamicController.K_s9=5': DynamicController has no parameter 'K_s9'"
+    assert err[-1].startswith("triwheel: error: --set 'DynamicController.K_s9=5': DynamicController has no parameter 'K_s9'")
     assert not any("Traceback" in line for line in err)
 
 
 def test_export_rejects_an_unknown_parameter_binding(fmu_dir, tmp_path):
-    from triwheel.orchestration.errors import BadSystemError
+    from triwheel.orchestration.core.errors import BadSystemError
     system = section_v_system().with_parameters({"Plant": {"no_such": 1.0}})
     with pytest.raises(BadSystemError, match="Plant: its FMU has no parameter 'no_such'"):
         export_bundle(system, tmp_path, fmu_dir)

@@ -10,9 +10,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from triwheel.orchestration import hostenv
-from triwheel.orchestration.cli import main
-from triwheel.orchestration.inprocess import InProcessSlave
+from triwheel.orchestration.study import hostenv
+from triwheel.orchestration.study.cli import main
+from triwheel.orchestration.core import Component
+from triwheel.orchestration.study.models import in_process_slave
+
+from ..system_packages import require
 
 TORQUES = (5.0, 0.5)
 STEPS = 1000           # of 1 ms: 1 s
@@ -21,7 +24,7 @@ OUTPUTS = ("x_r", "y_r", "theta")
 
 def _in_process_plant():
     """The oracle: the plant component driven directly, constant torques, 1 ms steps."""
-    p = InProcessSlave("Plant", "Plant", {})
+    p = in_process_slave(Component("Plant", "Plant.fmu", "Plant", 0.001))
     p.bind(["tau1", "tau2"], list(OUTPUTS))
     p.initialize(0.0)
     p.set_inputs(list(TORQUES))
@@ -53,8 +56,8 @@ def test_host_env_says_when_there_is_no_shared_libpython(monkeypatch, capsys):
 
 @pytest.mark.fmu
 def test_a_c_host_loads_the_fmu_with_the_host_env_lines(fmu_dir, tmp_path):
+    require("gcc")
     cc = shutil.which("gcc") or shutil.which("cc")
-    assert cc, "a C compiler is needed (.ci/run installs gcc)"
     import fmpy
     from fmpy import read_model_description
     exe = tmp_path / "fmi_host"

@@ -1,0 +1,141 @@
+"""Observers of a run: a CSV recorder that writes as the run goes (and keeps the columns for analysis).
+
+Formatting floats as text is the recorder's whole cost (~0.5 us a value, 36 values a row).
+So the run only appends the values to a list and, once per :data:`FLUSH_INTERVAL_S` of
+simulated time (:data:`FINAL_FLUSH_INTERVAL_S` in the last one), sends them as raw float64
+to a writer process (``csv_writer.py``) that formats them on another core; at close the run
+waits for the writer's word that the file is complete. If that process cannot be started
+the recorder formats in this process instead (:data:`WRITER_PROCESS` = False forces it); the
+CSV is the same, byte for byte, either way.
+"""
+
+import os
+import struct
+import subprocess
+import sys
+from array import array
+from pathlib import Path
+from time import perf_counter
+
+from . import csv_writer
+from .errors import RecordingError
+
+#: Results are handed to the writer (and so reach the disk) at least this often, in simulated seconds.
+FLUSH_INTERVAL_S = 1.0
+#: ... and this often in the last FLUSH_INTERVAL_S before the stop time (when the recorder knows it):
+#: what the writer still has to format when the run ends is what the run waits for at close.
+FINAL_FLUSH_INTERVAL_S = 0.1
+#: Format the CSV in a separate process (True) or in this one (False).
+WRITER_PROCESS = True
+
+
+class CsvRecorder:
+    """Writes ``time, component.variable, ...`` every ``every`` ticks; floats as shortest round-trip repr.
+
+    With ``path`` None nothing is written: the columns are only kept (for a run's summary).
+    ``stop_tick``: the run's last tick, if known (then the last second is handed over in tenths).
+    """
+
+    def __init__(self, path, names, outputs, every: int, base_step: float, writer_process=None, stop_tick=None):
+        self.path = None if path is None else Path(path)
+        self.every = every
+        self.columns = ["time"] + [f"{n}.{v}" for n, outs in zip(names, outputs) for v in outs]
+        self._flat = []                                   # every recorded value, row after row
+        self._sent = 0                                    # values handed to the writer so far
+        self._flush_every = max(1, round(FLUSH_INTERVAL_S / base_step))
+        self._final_every = max(1, round(FINAL_FLUSH_INTERVAL_S / base_step))
+        self._final_from = None if stop_tick is None else stop_tick - self._flush_every
+        self._flushed = 0
+        self._pack = None                                 # struct packing the last block's size
+        self.busy = 0.0                                   # seconds spent recording in the run (an observer's cost)
+        self.wait = 0.0                                   # seconds spent at close, waiting for the file
+        header = (",".join(self.columns) + "\n").encode("utf-8")
+        use_process = WRITER_PROCESS if writer_process is None else writer_process
+        self._proc = _start_writer(self.path, len(self.columns)) if use_process and self.path else None
+        self._file = None
+        if self._proc is not None:
+            self._proc.stdin.write(header)
+            self._proc.stdin.flush()
+        elif self.path is not None:
+            self._file = self.path.open("w", newline="\n")
+            self._file.write(header.decode("utf-8"))
+            self._file.flush()
+
+    @property
+    def rows(self) -> int:
+        return len(self._flat) // len(self.columns)
+
+    def observe(self, k: int, t: float, values) -> None:
+        t0 = perf_counter()
+        flat = self._flat
+        flat.append(t)
+        for vals in values:
+            flat.extend(vals)
+        if k - self._flushed >= self._flush_every:
+            self._flush()
+            self._flushed = k
+            if self._final_from is not None and k >= self._final_from:
+                self._flush_every = self._final_every
+        self.busy += perf_counter() - t0
+
+    def _flush(self) -> None:
+        if self.path is None:
+            return
+        block = self._flat[self._sent:]
+        self._sent = len(self._flat)
+        if self._pack is None or self._pack.size != 8 * len(block):
+            self._pack = struct.Struct(f"@{len(block)}d")
+        raw = self._pack.pack(*block)                     # native float64: 3 x faster than array("d", list)
+        if self._proc is not None:
+            try:
+                self._proc.stdin.write(raw)
+                self._proc.stdin.flush()
+            except OSError:                               # the writer died: report it at close
+                self._proc.stdin = None
+                raise RecordingError(self._writer_failure()) from None
+        else:
+            self._file.write(csv_writer.format_rows(array("d", raw), len(self.columns)))
+            self._file.flush()
+
+    def close(self) -> None:
+        """Write what is left and wait until the file is complete."""
+        t0 = perf_counter()
+        done = False
+        try:
+            if self._proc is not None and self._proc.stdin is not None:
+                self._flush()
+                self._proc.stdin.close()
+                self._proc.stdin = None
+                done = self._proc.stdout.readline() == csv_writer.DONE     # the file is complete
+            elif self._file is not None and not self._file.closed:
+                self._flush()
+                self._file.close()
+        finally:
+            self.wait += perf_counter() - t0
+        if self._proc is not None and self._proc.returncode is None:      # not yet reaped
+            if self._proc.wait() != 0 or not done:
+                raise RecordingError(self._writer_failure())
+            self._proc.stdout.close()
+            self._proc.stderr.close()
+
+    def _writer_failure(self) -> str:
+        self._proc.wait()
+        detail = self._proc.stderr.read().decode("utf-8", "replace").strip().splitlines()
+        return f"{self.path}: the CSV writer failed ({detail[-1] if detail else f'exit {self._proc.returncode}'})"
+
+    def data(self) -> dict:
+        """The recorded columns as numpy arrays keyed by column name."""
+        import numpy as np
+        table = np.array(self._flat, dtype=float).reshape(self.rows, len(self.columns))
+        return {name: table[:, j] for j, name in enumerate(self.columns)}
+
+
+def _start_writer(path: Path, columns: int):
+    """The writer process, or None if it cannot be started (then the recorder formats itself)."""
+    session = {"start_new_session": True} if os.name == "posix" else \
+        {"creationflags": subprocess.CREATE_NEW_PROCESS_GROUP}
+    try:
+        return subprocess.Popen([sys.executable, "-I", "-S", csv_writer.__file__, str(path), str(columns)],
+                                stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, **session)
+    except OSError:
+        return None

@@ -1,0 +1,59 @@
+"""The slave interface: what the execution asks of one simulator (an FMU, or a model in process).
+
+A slave moves values by position: :meth:`Slave.bind` chooses which inputs ``set_inputs``
+writes and which outputs ``get_outputs`` returns, in that order. What a slave can do beyond
+that it declares in :class:`Capabilities`; how its outputs depend on its inputs it declares in
+``dependencies`` (the FMI ``ModelStructure``), from which the sampled coupling orders the slaves.
+"""
+
+from dataclasses import dataclass
+from typing import Mapping, Protocol, Sequence
+
+
+@dataclass(frozen=True)
+class Capabilities:
+    """What a slave declares beyond the required calls.
+
+    ``step_invariant``: one ``do_step(t, k h)`` gives the same values as k steps of h with the
+    inputs held (a fixed internal step, a loop over sample periods), so the execution may merge
+    steps nobody observes. ``partial_inputs``: the slave has ``set_some_inputs(positions, values)``
+    and keeps the inputs not set (FMI inputs do), so only the values that moved are sent.
+    """
+
+    step_invariant: bool = False
+    partial_inputs: bool = False
+
+
+class Slave(Protocol):
+    """One simulator behind the execution (see the module docstring)."""
+
+    name: str
+    input_names: tuple
+    output_names: tuple
+    capabilities: Capabilities
+    #: {output: the inputs it depends on directly}; None for an output that may depend on every input.
+    dependencies: Mapping
+
+    def bind(self, inputs: Sequence[str], outputs: Sequence[str]) -> None:
+        """Choose the inputs ``set_inputs`` writes and the outputs ``get_outputs`` returns, in order."""
+
+    def initialize(self, start_time: float) -> None:
+        """Enter the run at ``start_time`` (inputs may be set before the first step)."""
+
+    def set_inputs(self, values: Sequence[float]) -> None:
+        """Set every bound input."""
+
+    def get_outputs(self) -> list:
+        """The bound outputs at the slave's current time."""
+
+    def do_step(self, t: float, h: float) -> None:
+        """Advance from t to t + h with the inputs held."""
+
+    def terminate(self) -> None:
+        """End the run and release what the slave holds (called once, also after a failure)."""
+
+
+def depends_on_inputs(slave, outputs) -> bool:
+    """True if any of ``outputs`` may depend directly on an input of ``slave`` (direct feedthrough)."""
+    deps = slave.dependencies
+    return any(deps.get(o) is None or len(deps[o]) > 0 for o in outputs)

@@ -1,0 +1,293 @@
+"""The system as an SSP file: read (``.ssd``, zipped ``.ssp`` or a folder) and write.
+
+Conventions (those libcosim and Ecos read): namespaces ``ssd``, ``ssc``, ``ssv``,
+``osp`` declared on the root; each component's step size as
+``<ssc:Annotation type="com.opensimulationplatform"><osp:StepSizeHint value=".."/>``;
+the base step as ``osp:Algorithm/osp:FixedStepAlgorithm baseStepSize`` in the
+annotations of ``ssd:DefaultExperiment``; parameters as inline
+``ssv:ParameterSet`` bindings (or ``.ssv`` files named by ``source``). A component's
+kind (its in-process model) is the stem of its FMU file name. The order of
+``ssd:Elements`` means nothing to the couplings: the sampled coupling orders the
+components by the dependencies their FMUs declare.
+
+Written with the standard library: pyssp-standard writes SSD but not annotations,
+and the subset needed here is small.
+"""
+
+import atexit
+import shutil
+import tempfile
+import zipfile
+from pathlib import Path, PurePosixPath
+from xml.etree import ElementTree as ET
+
+from .errors import BadSystemError, BadValueError
+from .system import Component, Connection, System
+from .values import TYPES, parse, to_text, type_of
+
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+}
+OSP_ANNOTATION = "com.opensimulationplatform"
+SSD_NAME = "SystemStructure.ssd"
+for _prefix, _uri in NS.items():
+    ET.register_namespace(_prefix, _uri)
+
+
+def _q(tag: str) -> str:
+    prefix, name = tag.split(":")
+    return f"{{{NS[prefix]}}}{name}"
+
+
+# -- reading ---------------------------------------------------------------------
+
+def _load_ssd_bytes(path: Path):
+    """(SSD bytes, base directory for relative sources, archive or None) for .ssd, .ssp or folder."""
+    if not path.exists():
+        raise BadSystemError(f"{path}: system file not found")
+    if path.is_dir():
+        ssd = path / SSD_NAME
+        if not ssd.is_file():
+            raise BadSystemError(f"{path}: folder has no {SSD_NAME}")
+        return ssd.read_bytes(), path, None
+    if path.suffix.lower() == ".ssp":
+        if not zipfile.is_zipfile(path):
+            raise BadSystemError(f"{path}: not an SSP archive (not a zip file)")
+        with zipfile.ZipFile(path) as zf:
+            names = zf.namelist()
+            if SSD_NAME not in names:
+                raise BadSystemError(f"{path}: archive has no {SSD_NAME}")
+            for name in names:
+                p = PurePosixPath(name.replace("\\", "/"))
+                if p.is_absolute() or ".." in p.parts:
+                    raise BadSystemError(f"{path}: entry {name!r} escapes the archive; refusing to extract")
+            folder = Path(tempfile.mkdtemp(prefix="triwheel_ssp_"))
+            atexit.register(shutil.rmtree, folder, True)
+            zf.extractall(folder)       # the FMUs it carries, under resources/
+        return (folder / SSD_NAME).read_bytes(), folder, path
+    return path.read_bytes(), path.parent, None
+
+
+def _attr(elem, name, where, origin):
+    value = elem.get(name)
+    if value is None:
+        raise BadSystemError(f"{origin}: {where}: attribute {name!r} is missing")
+    return value
+
+
+def _float(text, where, origin):
+    return _parameter_value("Real", text, where, origin)
+
+
+def _parameter_value(ptype, text, where, origin):
+    try:
+        return parse(text, ptype, where)
+    except BadValueError as exc:
+        raise BadSystemError(f"{origin}: {exc}") from None
+
+
+def _read_parameter_set(pset, where, origin) -> dict:
+    values = {}
+    params = pset.find("ssv:Parameters", NS)
+    for p in (params if params is not None else ()):
+        name = _attr(p, "name", f"{where}: ssv:Parameter", origin)
+        typed = [c for c in p if c.tag in {_q(f"ssv:{t}") for t in TYPES}]
+        if len(typed) != 1:
+            raise BadSystemError(f"{origin}: {where}: parameter {name!r} needs exactly one of "
+                                 f"ssv:Real, ssv:Integer, ssv:Boolean, ssv:String")
+        ptype = typed[0].tag.split("}")[1]
+        values[name] = _parameter_value(ptype, _attr(typed[0], "value", f"{where}: parameter {name}", origin),
+                                        f"{where}: parameter {name}", origin)
+    return values
+
+
+def read_system(path) -> tuple:
+    """Read an SSP system: returns (System, connector declarations {component: {name: (kind, type)}})."""
+    path = Path(path)
+    origin = str(path)
+    data, base, _ = _load_ssd_bytes(path)
+    try:
+        root = ET.fromstring(data)
+    except ET.ParseError as exc:
+        raise BadSystemError(f"{origin}: malformed XML ({exc})") from None
+    if root.tag != _q("ssd:SystemStructureDescription"):
+        raise BadSystemError(f"{origin}: root element is {root.tag!r}, expected ssd:SystemStructureDescription")
+    system = root.find("ssd:System", NS)
+    if system is None:
+        raise BadSystemError(f"{origin}: ssd:System is missing")
+    sys_name = system.get("name") or root.get("name") or path.stem
+    comps, connectors = [], {}
+    elements = system.find("ssd:Elements", NS)
+    if elements is None or not len(elements):
+        raise BadSystemError(f"{origin}: ssd:System/ssd:Elements has no component")
+    for elem in elements:
+        if elem.tag != _q("ssd:Component"):
+            raise BadSystemError(f"{origin}: element {elem.tag!r} is not supported (only ssd:Component)")
+        name = _attr(elem, "name", "ssd:Component", origin)
+        where = f"component {name}"
+        if name in connectors:
+            raise BadSystemError(f"{origin}: {where}: name used twice")
+        source = _attr(elem, "source", where, origin)
+        decl = {}
+        for conn in elem.findall("ssd:Connectors/ssd:Connector", NS):
+            cname = _attr(conn, "name", f"{where}: ssd:Connector", origin)
+            kind = _attr(conn, "kind", f"{where}: connector {cname}", origin)
+            typed = [c.tag.split("}")[1] for c in conn if c.tag in {_q(f"ssc:{t}") for t in TYPES}]
+            if len(typed) != 1:
+                raise BadSystemError(f"{origin}: {where}: connector {cname!r} needs a type "
+                                     "(ssc:Real, ssc:Integer, ssc:Boolean or ssc:String)")
+            decl[cname] = (kind, typed[0])
+        params = {}
+        for binding in elem.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+            if binding.get("source"):
+                ssv_path = base / binding.get("source")
+                try:
+                    pset = ET.fromstring(ssv_path.read_bytes())
+                except (OSError, ET.ParseError) as exc:
+                    raise BadSystemError(f"{origin}: {where}: parameter file {ssv_path}: {exc}") from None
+            else:
+                pset = binding.find("ssd:ParameterValues/ssv:ParameterSet", NS)
+            if pset is not None:
+                params.update(_read_parameter_set(pset, where, origin))
+        step = None
+        for ann in elem.findall("ssd:Annotations/ssc:Annotation", NS):
+            hint = ann.find("osp:StepSizeHint", NS) if ann.get("type") == OSP_ANNOTATION else None
+            if hint is not None:
+                step = _float(_attr(hint, "value", f"{where}: osp:StepSizeHint", origin),
+                              f"{where}: osp:StepSizeHint", origin)
+        if step is None:
+            raise BadSystemError(f"{origin}: {where}: no step size (osp:StepSizeHint annotation)")
+        src = PurePosixPath(source)
+        resolved = source if src.is_absolute() else str(base / source)
+        comps.append(Component(name, resolved, src.stem, step, params))
+        connectors[name] = decl
+    conns = []
+    for c in system.findall("ssd:Connections/ssd:Connection", NS):
+        attrs = [_attr(c, a, "ssd:Connection", origin) for a in ("startElement", "startConnector",
+                                                                  "endElement", "endConnector")]
+        conns.append(Connection(*attrs))
+    start, stop, base_step = 0.0, None, None
+    exp = root.find("ssd:DefaultExperiment", NS)
+    if exp is not None:
+        start = _float(exp.get("startTime", "0"), "ssd:DefaultExperiment startTime", origin)
+        if exp.get("stopTime") is not None:
+            stop = _float(exp.get("stopTime"), "ssd:DefaultExperiment stopTime", origin)
+        for ann in exp.findall("ssd:Annotations/ssc:Annotation", NS):
+            algo = ann.find("osp:Algorithm/osp:FixedStepAlgorithm", NS) if ann.get("type") == OSP_ANNOTATION else None
+            if algo is not None:
+                base_step = _float(_attr(algo, "baseStepSize", "osp:FixedStepAlgorithm", origin),
+                                   "osp:FixedStepAlgorithm baseStepSize", origin)
+    if base_step is None:
+        raise BadSystemError(f"{origin}: no base step (ssd:DefaultExperiment annotation "
+                             "osp:Algorithm/osp:FixedStepAlgorithm baseStepSize)")
+    if not base_step > 0:
+        raise BadSystemError(f"{origin}: base step {base_step!r} s must be > 0")
+    result = System(sys_name, tuple(comps), tuple(conns), base_step, start, stop, origin)
+    check_structure(result, connectors)
+    return result, connectors
+
+
+def check_structure(system: System, connectors: dict) -> None:
+    """Problems the file shows on its own (all reported together): connectors, step sizes, double feeds."""
+    problems = []
+    try:
+        system.step_factors()
+    except BadSystemError as exc:
+        problems.append(str(exc).split(": ", 1)[1])
+    fed = {}
+    for conn in system.connections:
+        ends = ((conn.start_component, conn.start_variable, "output"), (conn.end_component, conn.end_variable, "input"))
+        types = []
+        for comp, var, kind in ends:
+            decl = connectors.get(comp)
+            if decl is None:
+                problems.append(f"connection {conn}: no component {comp!r}")
+            elif var not in decl:
+                problems.append(f"connection {conn}: component {comp} declares no connector {var!r}")
+            else:
+                if decl[var][0] not in (kind, "inout") and not (kind == "output" and decl[var][0] == "parameter"):
+                    problems.append(f"connection {conn}: connector {comp}.{var} is {decl[var][0]}, expected {kind}")
+                types.append(decl[var][1])
+        if len(types) == 2 and types[0] != types[1]:
+            problems.append(f"connection {conn}: type mismatch ({types[0]} -> {types[1]})")
+        key = (conn.end_component, conn.end_variable)
+        if key in fed:
+            problems.append(f"input {key[0]}.{key[1]} is fed twice: by {fed[key]} and by {conn}")
+        fed[key] = conn
+    if problems:
+        raise BadSystemError(f"{system.origin}: " + "; ".join(problems))
+
+
+# -- writing ---------------------------------------------------------------------
+
+def _sub(parent, tag, **attrib):
+    return ET.SubElement(parent, _q(tag), {k: v for k, v in attrib.items() if v is not None})
+
+
+def system_to_xml(system: System, connectors: dict, sources: dict | None = None,
+                  parameter_set_name: str = "parameters") -> bytes:
+    """SSD bytes for ``system``; ``connectors`` gives {component: {name: (kind, type)}} to declare."""
+    root = ET.Element(_q("ssd:SystemStructureDescription"), {"version": "1.0", "name": system.name})
+    sysel = _sub(root, "ssd:System", name=system.name)
+    elements = _sub(sysel, "ssd:Elements")
+    for c in system.components:
+        comp = _sub(elements, "ssd:Component", name=c.name, source=(sources or {}).get(c.name, c.source),
+                    type="application/x-fmu-sharedlibrary")
+        conns = _sub(comp, "ssd:Connectors")
+        for cname, (kind, ctype) in connectors.get(c.name, {}).items():
+            _sub(_sub(conns, "ssd:Connector", name=cname, kind=kind), f"ssc:{ctype}")
+        if c.parameters:
+            pset = _sub(_sub(_sub(_sub(comp, "ssd:ParameterBindings"), "ssd:ParameterBinding"),
+                             "ssd:ParameterValues"), "ssv:ParameterSet", version="1.0", name=parameter_set_name)
+            params = _sub(pset, "ssv:Parameters")
+            for pname, value in c.parameters.items():
+                _sub(_sub(params, "ssv:Parameter", name=pname), f"ssv:{type_of(value)}", value=to_text(value))
+        ann = _sub(_sub(comp, "ssd:Annotations"), "ssc:Annotation", type=OSP_ANNOTATION)
+        _sub(ann, "osp:StepSizeHint", value=repr(c.step_size))
+    links = _sub(sysel, "ssd:Connections")
+    for conn in system.connections:
+        _sub(links, "ssd:Connection", startElement=conn.start_component, startConnector=conn.start_variable,
+             endElement=conn.end_component, endConnector=conn.end_variable)
+    exp = _sub(root, "ssd:DefaultExperiment", startTime=repr(system.start_time),
+               stopTime=None if system.stop_time is None else repr(system.stop_time))
+    ann = _sub(_sub(exp, "ssd:Annotations"), "ssc:Annotation", type=OSP_ANNOTATION)
+    _sub(_sub(ann, "osp:Algorithm"), "osp:FixedStepAlgorithm", baseStepSize=repr(system.base_step))
+    ET.indent(root, space="  ")
+    used = {el.tag[1:].split("}")[0] for el in root.iter()}
+    for prefix, uri in NS.items():          # both engines expect all four prefixes on the root
+        if uri not in used:
+            root.set(f"xmlns:{prefix}", uri)
+    text = ET.tostring(root, encoding="unicode")
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n' + text + "\n").encode("utf-8")
+
+
+def connected_connectors(system: System, types: dict | None = None) -> dict:
+    """Connector declarations for every connected variable: {component: {name: (kind, type)}}."""
+    out = {c.name: {} for c in system.components}
+    for conn in system.connections:
+        t = (types or {}).get((conn.start_component, conn.start_variable), "Real")
+        out[conn.start_component][conn.start_variable] = ("output", t)
+        out[conn.end_component][conn.end_variable] = ("input", t)
+    return out
+
+
+def write_ssd(system: System, path, connectors=None, sources=None) -> Path:
+    """Write ``system`` as a SystemStructure.ssd file."""
+    path = Path(path)
+    path.write_bytes(system_to_xml(system, connectors or connected_connectors(system), sources))
+    return path
+
+
+def write_ssp(system: System, path, fmus: dict, connectors=None) -> Path:
+    """Write a zipped .ssp with the SSD and the FMUs ({component: fmu path}) under resources/."""
+    path = Path(path)
+    sources = {name: f"resources/{Path(p).name}" for name, p in fmus.items()}
+    xml = system_to_xml(system, connectors or connected_connectors(system), sources)
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr(SSD_NAME, xml)
+        for p in sorted(set(map(str, fmus.values()))):
+            zf.write(p, f"resources/{Path(p).name}")
+    return path

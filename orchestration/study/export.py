@@ -1,0 +1,191 @@
+"""``triwheel export``: a portable bundle of a system for other co-simulation tools.
+
+The bundle (default ``build/portable``) holds
+
+- ``fmus/*.fmu``: the FMUs the system uses,
+- ``<system>.ssp``: the SSP archive (``SystemStructure.ssd`` plus the FMUs under
+  ``resources/``), written by :mod:`.ssp`: component step sizes as ``osp:StepSizeHint``,
+  the base step as ``osp:FixedStepAlgorithm baseStepSize``, parameters as one inline
+  ``ssv:ParameterSet`` per component, all named ``parameters`` (Ecos applies a set only
+  when it is named at init; libcosim applies the first one it finds),
+- ``OspSystemStructure.xml``: the same system in libcosim's own format
+  (``Simulator stepSize``, ``InitialValues``, ``BaseStepSize``),
+- ``run_engine.py``: runs the bundle in libcosim or Ecos and writes ``results.csv`` with
+  the columns of ``triwheel run``,
+- ``README.md``: how to run it in libcosim, Ecos and FMPy, and the environment a
+  non-Python host needs.
+
+What the engines need and this writer does (measured with libcosimpy 0.0.6 and
+ecospy 0.7.2): the prefixes ``ssd:``, ``ssc:``, ``ssv:``, ``osp:`` declared on the
+root (both match them literally); a connector with its type for every connected
+variable (types and causalities taken from the FMUs' model descriptions); a base
+step (libcosim crashes without one); parameter values of the FMU's declared type.
+"""
+
+import shutil
+import string
+import sys
+from dataclasses import dataclass, replace
+from importlib import resources
+from pathlib import Path
+
+from ...fmus.build import DEFAULT_FMU_DIR, ensure_built
+from ..core.errors import BadSystemError
+from ..core.fmu_slave import describe, parameter_types, resolve_fmu
+from ..core.osp import OSP_NAME, osp_system_structure
+from ..core.ssp import connected_connectors, read_system, write_ssp
+from ..core.system import System
+from ..core.values import coerce, parse_assignments
+from .errors import BadUsageError
+from .hostenv import env_lines, host_environment
+from .scenario import section_v_path
+
+HELP = "write a portable bundle: the FMUs, the system as .ssp and OspSystemStructure.xml, and a README"
+DEFAULT_OUT = Path("build") / "portable"
+RUNNER = "run_engine.py"
+
+
+@dataclass
+class Bundle:
+    """Paths of what :func:`export_bundle` wrote."""
+
+    out_dir: Path
+    ssp: Path
+    osp: Path
+    fmus: dict          # component -> FMU path inside the bundle
+    runner: Path
+    readme: Path
+    system: System      # the exported system (parameters cast to the FMUs' types)
+
+
+def _fmu_facts(system: System, fmu_dir):
+    """{component: FMU path} and {component: {variable: (causality, type)}} from the model descriptions."""
+    paths, variables = {}, {}
+    for c in system.components:
+        path = resolve_fmu(c, system, fmu_dir)
+        md = describe(path)
+        paths[c.name] = path
+        variables[c.name] = {v.name: (v.causality, v.type) for v in md.modelVariables}
+    return paths, variables
+
+
+def _typed_system(system: System, variables: dict) -> System:
+    """The system with every parameter checked against its FMU and given the declared type."""
+    comps = []
+    for c in system.components:
+        params = {}
+        for name, value in c.parameters.items():
+            causality, vtype = variables[c.name].get(name, (None, None))
+            if causality != "parameter":
+                raise BadSystemError(f"{system.origin}: component {c.name}: its FMU has no parameter {name!r}")
+            params[name] = coerce(value, vtype, f"{system.origin}: {c.name}.{name}")
+        comps.append(replace(c, parameters=params))
+    return replace(system, components=tuple(comps))
+
+
+def _connectors(system: System, variables: dict, declared: dict | None) -> dict:
+    """Declared connectors plus one for every connected variable, with the FMU's causality and type."""
+    out = {c.name: dict((declared or {}).get(c.name, {})) for c in system.components}
+    for comp, decl in connected_connectors(system).items():
+        for var, (kind, _) in decl.items():
+            causality, vtype = variables[comp].get(var, (None, None))
+            if causality is None:
+                raise BadSystemError(f"{system.origin}: component {comp}: its FMU has no variable {var!r}")
+            if causality != kind:
+                raise BadSystemError(f"{system.origin}: {comp}.{var} is connected as an {kind} "
+                                     f"but its FMU declares it {causality}")
+            out[comp][var] = (kind, vtype)
+    for conn in system.connections:
+        a = out[conn.start_component][conn.start_variable][1]
+        b = out[conn.end_component][conn.end_variable][1]
+        if a != b:
+            raise BadSystemError(f"{system.origin}: connection {conn}: type mismatch ({a} -> {b})")
+    return out
+
+
+def _readme(system: System, ssp_name: str, fmus: dict) -> str:
+    template = string.Template(resources.files(__package__).joinpath("data", "bundle", "README.template.md")
+                               .read_text(encoding="utf-8"))
+    factors = system.step_factors()
+    rates = "\n".join(f"| {c.name} | `fmus/{Path(fmus[c.name]).name}` | {c.step_size!r} s (x{factors[c.name]}) | "
+                      + (", ".join(f"`{k}={v!r}`" for k, v in c.parameters.items()) or "defaults") + " |"
+                      for c in system.components)
+    env = host_environment()
+    if env.libpython:
+        host = "\n".join(env_lines(env))
+        host_note = f"(written by `triwheel host-env` with Python {env.version}, `{env.python}`)"
+    else:
+        host = "# this interpreter has no shared libpython: run `triwheel host-env` with a Python built with --enable-shared"
+        host_note = f"(the exporting interpreter, `{env.python}`, has no shared libpython)"
+    plant = min(system.components, key=lambda c: c.step_size)     # the FMPy example: the fastest FMU
+    return template.substitute(
+        name=system.name, ssp=ssp_name, base_step=repr(system.base_step),
+        stop=repr(system.stop_time) if system.stop_time is not None else "(none)", rates=rates,
+        host_env=host, host_note=host_note, plant_fmu=f"fmus/{Path(fmus[plant.name]).name}",
+        plant_step=repr(plant.step_size), python=f"{sys.version_info.major}.{sys.version_info.minor}")
+
+
+def export_bundle(system: System, out_dir=DEFAULT_OUT, fmu_dir=None, connectors: dict | None = None) -> Bundle:
+    """Write the portable bundle of ``system`` (its FMUs found as ``triwheel run`` finds them) to ``out_dir``."""
+    out_dir = Path(out_dir)
+    paths, variables = _fmu_facts(system, fmu_dir)
+    system = _typed_system(system, variables)
+    decl = _connectors(system, variables, connectors)
+    names = {}
+    for comp, path in paths.items():
+        other = names.setdefault(path.name, path)
+        if other.resolve() != path.resolve():
+            raise BadSystemError(f"{system.origin}: two different FMUs are named {path.name} ({other}, {path})")
+    try:
+        (out_dir / "fmus").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BadUsageError(f"--out {str(out_dir)!r}: cannot create the bundle folder: {exc.strerror}") from None
+    copied = {}
+    for name, path in names.items():
+        target = out_dir / "fmus" / name
+        if path.resolve() != target.resolve():
+            shutil.copyfile(path, target)
+        copied[name] = target
+    fmus = {comp: copied[path.name] for comp, path in paths.items()}
+    stamps = {path.parent / "build-stamp.json" for path in paths.values()}
+    if len(stamps) == 1 and next(iter(stamps)).is_file():
+        # triwheel run --fmu-dir fmus then uses these FMUs as they are while the sources match
+        shutil.copyfile(next(iter(stamps)), out_dir / "fmus" / "build-stamp.json")
+    ssp = write_ssp(system, out_dir / f"{system.name}.ssp", fmus, decl)
+    osp = out_dir / OSP_NAME
+    osp.write_bytes(osp_system_structure(system, {c: f"fmus/{p.name}" for c, p in fmus.items()}, variables))
+    runner = out_dir / RUNNER
+    runner.write_bytes(resources.files(__package__).joinpath("data", "bundle", RUNNER).read_bytes())
+    runner.chmod(0o755)
+    readme = out_dir / "README.md"
+    readme.write_text(_readme(system, ssp.name, fmus), encoding="utf-8")
+    return Bundle(out_dir, ssp, osp, fmus, runner, readme, system)
+
+
+def overrides_from(assignments, system: System, fmu_dir) -> dict:
+    """``--set COMPONENT.PARAMETER=VALUE`` texts as {component: {parameter: value}}, typed by the FMUs."""
+    return parse_assignments(assignments, parameter_types(system, fmu_dir)) if assignments else {}
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("system", nargs="?", help="SSP file or folder (default: the built-in Section V system)")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"bundle folder (default {DEFAULT_OUT})")
+    parser.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
+                        help="parameter binding written into the exported system (repeatable); "
+                             "DynamicController.K_s2=5 makes Section V track in libcosim (docs/portability.md)")
+    parser.add_argument("--fmu-dir", type=Path, default=DEFAULT_FMU_DIR,
+                        help=f"where the FMUs are (built there if missing or out of date; default {DEFAULT_FMU_DIR})")
+
+
+def run(args) -> int:
+    system, connectors = read_system(args.system) if args.system else read_system(section_v_path())
+    fmu_dir = ensure_built(args.fmu_dir, log=lambda text: print(f"triwheel: {text}", file=sys.stderr))
+    system = system.with_parameters(overrides_from(args.set, system, fmu_dir))
+    bundle = export_bundle(system, args.out, fmu_dir, connectors)
+    print(f"bundle {bundle.out_dir}:")
+    for label, path in (("SSP", bundle.ssp), ("libcosim", bundle.osp), ("runner", bundle.runner),
+                        ("README", bundle.readme)):
+        print(f"  {label:<9} {path}")
+    for comp, path in bundle.fmus.items():
+        print(f"  {'FMU':<9} {path}  ({comp})")
+    return 0
