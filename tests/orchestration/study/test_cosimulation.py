@@ -23,10 +23,15 @@ def test_jacobi_tracks_with_a_softer_steering_gain(fmu_dir, tmp_path):
     # constant I_m / K_s2 is 9 ms at the paper's K_s2 = 10, and the delayed loop diverges. At K_s2 = 5
     # (18 ms) it tracks; the 100 ms compensator delay costs accuracy (13 cm RMS vs 2 cm sampled).
     system = section_v_system().with_parameters({"DynamicController": {"K_s2": 5.0}})
-    result = run_system(system, tmp_path, fmu_dir=fmu_dir, coupling="jacobi", progress=False)
+    result = run_system(system, tmp_path / "fmu", fmu_dir=fmu_dir, coupling="jacobi", progress=False)
     assert result.exit_code == 0
     assert result.summary["position_error_rms_m"] < 0.2        # on the path, within 20 cm
     assert result.summary["settle_time_s"] is not None
+    # the FMUs in this coupling equal the in-process loop in it, bit for bit, as in the sampled one
+    oracle = run_system(system, tmp_path / "in_process", in_process=True, coupling="jacobi", progress=False,
+                        figures=False)
+    assert (tmp_path / "fmu" / "results.csv").read_bytes() == (tmp_path / "in_process" / "results.csv").read_bytes()
+    assert oracle.summary["steps"] == result.summary["steps"]
 
 
 def test_jacobi_with_the_paper_gains_fails_cleanly(fmu_dir, tmp_path):
