@@ -162,7 +162,8 @@ def engines(t_end, repeat, fmu_dir, work, log=print) -> dict:
     """The exported system in libcosim and Ecos (each run in its own process), wall time of the run."""
     import subprocess
     from .export import export_bundle
-    bundle = export_bundle(section_v_system().with_parameters(JACOBI_OVERRIDES), Path(work) / "bundle", fmu_dir)
+    bundle = export_bundle(section_v_system().with_parameters(JACOBI_OVERRIDES), Path(work) / "bundle", fmu_dir,
+                           exact_rates=True)          # the schedule of the jacobi loop it is timed against
     out = {}
     for engine in ("libcosim", "ecos"):
         walls = []

@@ -29,7 +29,7 @@ from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 
-from ...fmus.build import DEFAULT_FMU_DIR, ensure_built
+from ...fmus.build import ensure_built
 from ..core.errors import BadSystemError
 from ..core.fmu_slave import describe, parameter_types, resolve_fmu
 from ..core.osp import OSP_NAME, osp_system_structure
@@ -37,12 +37,15 @@ from ..core.ssp import connected_connectors, read_system, write_ssp
 from ..core.system import System
 from ..core.values import coerce, parse_assignments
 from .errors import BadUsageError
+from . import hostenv
 from .hostenv import env_lines, host_environment
 from .scenario import section_v_path
 
 HELP = "write a portable bundle: the FMUs, the system as .ssp and OspSystemStructure.xml, and a README"
 DEFAULT_OUT = Path("build") / "portable"
 RUNNER = "run_engine.py"
+#: The bundle's copy of ``hostenv`` (no triwheel needed to run it).
+HOST_ENV = "host_env.py"
 
 
 @dataclass
@@ -59,14 +62,27 @@ class Bundle:
 
 
 def _fmu_facts(system: System, fmu_dir):
-    """{component: FMU path} and {component: {variable: (causality, type)}} from the model descriptions."""
-    paths, variables = {}, {}
+    """{component: FMU path}, {component: {variable: (causality, type)}} and {component: whether
+    it takes any communication step} from the model descriptions."""
+    paths, variables, any_step = {}, {}, {}
     for c in system.components:
         path = resolve_fmu(c, system, fmu_dir)
         md = describe(path)
         paths[c.name] = path
         variables[c.name] = {v.name: (v.causality, v.type) for v in md.modelVariables}
-    return paths, variables
+        any_step[c.name] = bool(md.coSimulation.canHandleVariableCommunicationStepSize)
+    return paths, variables, any_step
+
+
+def at_base_step(system: System, any_step: dict) -> System:
+    """Every component that takes any communication step communicates at the base step.
+
+    A sampled FMU still samples at its own period (its ``sample_period`` parameter), but its
+    new outputs reach the others one base step after it computed them, not one of its own
+    periods: in an engine that moves values only between steps (libcosim, FMPy's SSP master),
+    that is the smallest delay the coupling can add (docs/coupling.md).
+    """
+    return system.with_step_sizes({c.name: system.base_step for c in system.components if any_step[c.name]})
 
 
 def _typed_system(system: System, variables: dict) -> System:
@@ -84,8 +100,13 @@ def _typed_system(system: System, variables: dict) -> System:
 
 
 def _connectors(system: System, variables: dict, declared: dict | None) -> dict:
-    """Declared connectors plus one for every connected variable, with the FMU's causality and type."""
+    """A connector for every input and output of every FMU (engines such as FMPy's SSP master
+    record only connectors), checked against the connections."""
     out = {c.name: dict((declared or {}).get(c.name, {})) for c in system.components}
+    for comp, names in variables.items():
+        for var, (causality, vtype) in names.items():
+            if causality in ("input", "output"):
+                out[comp].setdefault(var, (causality, vtype))
     for comp, decl in connected_connectors(system).items():
         for var, (kind, _) in decl.items():
             causality, vtype = variables[comp].get(var, (None, None))
@@ -125,11 +146,17 @@ def _readme(system: System, ssp_name: str, fmus: dict) -> str:
         plant_step=repr(plant.step_size), python=f"{sys.version_info.major}.{sys.version_info.minor}")
 
 
-def export_bundle(system: System, out_dir=DEFAULT_OUT, fmu_dir=None, connectors: dict | None = None) -> Bundle:
-    """Write the portable bundle of ``system`` (its FMUs found as ``triwheel run`` finds them) to ``out_dir``."""
+def export_bundle(system: System, out_dir=DEFAULT_OUT, fmu_dir=None, connectors: dict | None = None,
+                  exact_rates: bool = False) -> Bundle:
+    """Write the portable bundle of ``system`` (its FMUs found as ``triwheel run`` finds them) to ``out_dir``.
+
+    By default every FMU that takes any step communicates at the base step (:func:`at_base_step`);
+    ``exact_rates`` keeps each at its own step size."""
     out_dir = Path(out_dir)
-    paths, variables = _fmu_facts(system, fmu_dir)
+    paths, variables, any_step = _fmu_facts(system, fmu_dir)
     system = _typed_system(system, variables)
+    if not exact_rates:
+        system = at_base_step(system, any_step)
     decl = _connectors(system, variables, connectors)
     names = {}
     for comp, path in paths.items():
@@ -157,6 +184,7 @@ def export_bundle(system: System, out_dir=DEFAULT_OUT, fmu_dir=None, connectors:
     runner = out_dir / RUNNER
     runner.write_bytes(resources.files(__package__).joinpath("data", "bundle", RUNNER).read_bytes())
     runner.chmod(0o755)
+    (out_dir / HOST_ENV).write_bytes(Path(hostenv.__file__).read_bytes())   # standard library only
     readme = out_dir / "README.md"
     readme.write_text(_readme(system, ssp.name, fmus), encoding="utf-8")
     return Bundle(out_dir, ssp, osp, fmus, runner, readme, system)
@@ -171,17 +199,21 @@ def add_arguments(parser) -> None:
     parser.add_argument("system", nargs="?", help="SSP file or folder (default: the built-in Section V system)")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"bundle folder (default {DEFAULT_OUT})")
     parser.add_argument("--set", action="append", default=[], metavar="COMPONENT.PARAMETER=VALUE",
-                        help="parameter binding written into the exported system (repeatable); "
-                             "DynamicController.K_s2=5 makes Section V track in libcosim (docs/portability.md)")
-    parser.add_argument("--fmu-dir", type=Path, default=DEFAULT_FMU_DIR,
-                        help=f"where the FMUs are (built there if missing or out of date; default {DEFAULT_FMU_DIR})")
+                        help="parameter binding written into the exported system (repeatable)")
+    parser.add_argument("--exact-rates", action="store_true",
+                        help="each FMU communicates at its own step size (default: at the base step, sampling "
+                             "at its own period; docs/portability.md says what exact rates cost)")
+    parser.add_argument("--fmu-dir", type=Path,
+                        help="where the FMUs are (built there if missing or out of date; default: the bundle's "
+                             "own fmus/ folder)")
 
 
 def run(args) -> int:
     system, connectors = read_system(args.system) if args.system else read_system(section_v_path())
-    fmu_dir = ensure_built(args.fmu_dir, log=lambda text: print(f"triwheel: {text}", file=sys.stderr))
+    fmu_dir = ensure_built(args.fmu_dir or Path(args.out) / "fmus",
+                           log=lambda text: print(f"triwheel: {text}", file=sys.stderr))
     system = system.with_parameters(overrides_from(args.set, system, fmu_dir))
-    bundle = export_bundle(system, args.out, fmu_dir, connectors)
+    bundle = export_bundle(system, args.out, fmu_dir, connectors, exact_rates=args.exact_rates)
     print(f"bundle {bundle.out_dir}:")
     for label, path in (("SSP", bundle.ssp), ("libcosim", bundle.osp), ("runner", bundle.runner),
                         ("README", bundle.readme)):

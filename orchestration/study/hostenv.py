@@ -12,7 +12,8 @@ needs
 
 This module finds all three for the running interpreter and prints them as shell
 lines. An interpreter built without ``--enable-shared`` has no libpython to preload:
-the command says so and exits 1.
+the command says so and exits 1. It needs only the standard library: ``triwheel export``
+puts a copy of it into the bundle as ``host_env.py`` (``python3 host_env.py [--format env]``).
 """
 
 import os
@@ -131,18 +132,29 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     env = host_environment()
     if env.libpython is None:
-        print(f"triwheel: error: {env.python} (Python {env.version}) has no shared libpython "
+        print(f"host-env: error: {env.python} (Python {env.version}) has no shared libpython "
               f"(built without --enable-shared): a C/C++ host cannot load the FMUs with this interpreter. "
               f"Use a Python {env.version} built with --enable-shared (Debian: package libpython{env.version}; "
               f"pyenv: PYTHON_CONFIGURE_OPTS=--enable-shared) that has numpy and scipy, "
-              f"and run triwheel host-env with it.", file=sys.stderr)
+              f"and run this command with it.", file=sys.stderr)
         return 1
     if env.missing:
-        print(f"triwheel: error: {env.python} cannot import {', '.join(env.missing)}, which the FMUs "
+        print(f"host-env: error: {env.python} cannot import {', '.join(env.missing)}, which the FMUs "
               f"import at run time; install them into this interpreter first.", file=sys.stderr)
         return 1
     if args.format == "sh":
-        print(f"# for a C/C++ FMI host loading triwheel's pythonfmu FMUs with Python {env.version} ({env.python})")
+        print(f"# for a C/C++ FMI host loading pythonfmu FMUs with Python {env.version} ({env.python})")
     for line in env_lines(env, args.format):
         print(line)
     return 0
+
+
+def main(argv=None) -> int:
+    import argparse
+    parser = argparse.ArgumentParser(description=HELP)
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -99,10 +99,6 @@ class Axis:
     values: tuple
     random: bool = False
 
-    @property
-    def derived(self):
-        return DERIVED.get(self.name)
-
 
 @dataclass(frozen=True)
 class Point:

@@ -35,6 +35,7 @@ def run_engine(bundle, engine, out, *args, timeout=600):
 
 @pytest.fixture(scope="session")
 def soft_bundle(fmu_dir, tmp_path_factory):
-    """Section V with K_s2 = 5 as an inline parameter binding, exported as a portable bundle."""
+    """Section V with K_s2 = 5 as an inline parameter binding, exported as a portable bundle in
+    which each FMU communicates at its own rate."""
     return export_bundle(section_v_system().with_parameters(SOFT_STEERING),
-                         tmp_path_factory.mktemp("bundle"), fmu_dir)
+                         tmp_path_factory.mktemp("bundle"), fmu_dir, exact_rates=True)

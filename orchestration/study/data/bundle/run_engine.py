@@ -5,10 +5,15 @@
                                    [--record-interval S] [--out DIR]
     python3 run_engine.py ecos     [--system SYSTEM.ssp] [--t-end S] [--record-interval S]
                                    [--parameter-set NAME] [--out DIR]
+    python3 run_engine.py fmpy-ssp [--system SYSTEM.ssp] [--t-end S] [--record-interval S]
+                                   [--step S] [--out DIR]
 
 libcosim is libcosimpy (the Open Simulation Platform's C++ engine), Ecos is ecospy
 (needs the system library libtbb12). Both read the component step sizes from
-``osp:StepSizeHint`` and the base step from ``osp:FixedStepAlgorithm``.
+``osp:StepSizeHint`` and the base step from ``osp:FixedStepAlgorithm``. fmpy-ssp is FMPy's
+own SSP master (``fmpy.ssp.simulation.simulate_ssp``): one step size for every FMU (``--step``,
+default the base step), time accumulated as ``time += step``, every connected value moved
+after every step, and only the SSD's connectors recorded.
 
 Writes ``DIR/results.csv`` (header ``time,Component.variable,...``: every Real output
 of every FMU, one row per record interval, the same columns as ``triwheel run``)
@@ -193,14 +198,50 @@ def run_ecos(system_path: Path, info: dict, K: int, every: int, writer_for, para
             "parameter_set": parameter_set}
 
 
+def run_fmpy_ssp(system_path: Path, info: dict, K: int, every: int, writer_for, step) -> dict:
+    from fmpy.ssp.simulation import simulate_ssp
+
+    if system_path.suffix.lower() != ".ssp":
+        raise BadInput("fmpy-ssp: give the .ssp file")
+    h, t0 = info["base_step"], info["start"]
+    step = step or h
+    n = ticks(step, h, "fmpy-ssp step")
+    if every % n:
+        raise BadInput(f"record interval {every * h!r} s is not a whole number of fmpy-ssp steps {step!r} s")
+    status, error, rows = "ok", None, None
+    wall0 = time.perf_counter()
+    try:
+        rows = simulate_ssp(str(system_path), start_time=t0, stop_time=t0 + K * h, step_size=step)
+    except Exception as exc:  # noqa: BLE001 - the engine's message is the result
+        status, error = "failed", f"{type(exc).__name__}: {exc}"
+    wall = time.perf_counter() - wall0
+    reached = t0
+    if rows is not None:
+        names = [n for n in rows.dtype.names if n != "time" and rows[n].dtype.kind == "f"]
+        outputs = {f"{c['name']}.{o}" for c in info["components"] for o in c["outputs"]}
+        columns = [n for n in names if n in outputs]
+        writer = writer_for(columns)
+        # simulate_ssp labels the values after doStep(t, step) with t: they are the values at t + step
+        for i in range(every // n - 1, len(rows), every // n):
+            writer.row(t0 + (i + 1) * step, [rows[c][i] for c in columns])
+        writer.close()
+        reached = t0 + len(rows) * step
+        finite = all(math.isfinite(float(rows[c][-1])) for c in columns)
+        if len(rows) < round(K * h / step) or not finite:
+            status, error = "failed", f"the run ended at t = {reached:.6g} s" + ("" if finite else " (non-finite values)")
+    return {"engine": "fmpy-ssp", "package": f"fmpy {version('fmpy')}", "status": status, "error": error,
+            "t_reached_s": reached, "wall_time_s": wall, "step_s": step}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("engine", choices=("libcosim", "ecos"))
+    parser.add_argument("engine", choices=("libcosim", "ecos", "fmpy-ssp"))
     parser.add_argument("--system", type=Path, help="the .ssp (default: the one in this folder) or, for "
                         "libcosim, OspSystemStructure.xml")
     parser.add_argument("--t-end", type=float, help="stop time [s] (default: the system's)")
     parser.add_argument("--record-interval", type=float, default=0.01, help="seconds between rows (default 0.01)")
     parser.add_argument("--parameter-set", help="Ecos: the parameter set to apply (default: the only one in the file)")
+    parser.add_argument("--step", type=float, help="fmpy-ssp: the one step size of every FMU (default: the base step)")
     parser.add_argument("--out", type=Path, help="results directory (default: results-<engine>)")
     args = parser.parse_args(argv)
     try:
@@ -227,8 +268,10 @@ def main(argv=None) -> int:
             return Writer(out / "results.csv", columns)
         if args.engine == "libcosim":
             summary = run_libcosim(path, info, K, every, writer_for)
-        else:
+        elif args.engine == "ecos":
             summary = run_ecos(path, info, K, every, writer_for, args.parameter_set)
+        else:
+            summary = run_fmpy_ssp(path, info, K, every, writer_for, args.step)
     except BadInput as exc:
         print(f"run_engine: error: {exc}", file=sys.stderr)
         return 2

@@ -1,0 +1,237 @@
+"""``triwheel compare [SYSTEM]``: one system in every co-simulation engine installed here, side by side.
+
+The engines: triwheel's own master in its two couplings (``sampled`` and ``jacobi``, each FMU at
+its own rate), and the exported bundle (``triwheel export``) in libcosim, Ecos and FMPy's SSP
+master (``fmpy.ssp.simulate_ssp``), each run by the bundle's ``run_engine.py`` in a process of
+its own. Every run is scored the same way, against the reference path computed here from the
+system's planner parameters (not from what an engine recorded): final and second-half RMS
+position error, settle time, wall time, steps per FMU. Each row also names the delay its
+coupling adds to the two loops of the hierarchy (torque: controller to plant; reference:
+compensator to controller), which is what the differences come from (docs/coupling.md).
+Writes ``OUT/compare.json``, ``OUT/compare.md`` (the table) and ``OUT/compare.png`` (overlaid
+trajectories and position errors).
+"""
+
+import importlib.util
+import json
+import subprocess
+import sys
+from datetime import datetime
+from pathlib import Path
+
+import numpy as np
+
+from ...components.configure import BUILDERS
+from ...fmus.build import DEFAULT_FMU_DIR, ensure_built
+from ..core.ssp import read_system
+from .errors import BadUsageError
+from .export import export_bundle
+from .metrics import SETTLE_THRESHOLD_M, settle_time
+from .run import run_system
+from .scenario import COMPENSATOR, CONTROLLER, PLANT, section_v_path
+
+HELP = "run one system in every installed engine (triwheel, libcosim, Ecos, fmpy.ssp) and compare"
+ENGINES = ("sampled", "jacobi", "libcosim", "ecos", "fmpy-ssp")
+#: Seconds an engine may take before it counts as failed (a 45 s run takes ~10 s in Ecos here).
+ENGINE_TIMEOUT_S = 900
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("system", nargs="?", help="SSP file or folder (default: the built-in Section V system)")
+    parser.add_argument("--out", type=Path, help="output folder (default: results/compare-<time>)")
+    parser.add_argument("--t-end", type=float, help="stop time [s] (default: the system's)")
+    parser.add_argument("--engines", default=",".join(ENGINES),
+                        help=f"comma-separated subset of {', '.join(ENGINES)} (default: all installed)")
+    parser.add_argument("--fmu-dir", type=Path, default=DEFAULT_FMU_DIR,
+                        help=f"where the FMUs are (built there if missing or out of date; default {DEFAULT_FMU_DIR})")
+
+
+def why_unavailable(engine: str) -> str:
+    """'' if the engine can run here, else why not."""
+    if engine == "libcosim" and importlib.util.find_spec("libcosimpy") is None:
+        return "libcosimpy is not installed (pip install libcosimpy)"
+    if engine == "ecos":
+        if importlib.util.find_spec("ecospy") is None:
+            return "ecospy is not installed (pip install ecospy)"
+        import ctypes
+        try:
+            ctypes.CDLL("libtbb.so.12")
+        except OSError:
+            return "Ecos needs libtbb.so.12 (apt-get install libtbb12)"
+    return ""
+
+
+def _steps(system) -> dict:
+    return {c.name: c.step_size for c in system.components}
+
+
+def coupling_delays(engine: str, own: dict, exported: dict, base: float) -> dict:
+    """The delay each coupling adds to the torque (controller -> plant) and reference
+    (compensator -> controller) loops [s]: zero for sampled; one communication step of the
+    producer for the Jacobi-type engines (libcosim's fixed step, FMPy's single step, and Ecos,
+    which moves values at every base step)."""
+    if engine == "sampled":
+        return {"torque": 0.0, "reference": 0.0}
+    if engine == "jacobi":
+        steps = own
+    elif engine in ("ecos", "fmpy-ssp"):
+        steps = {name: base for name in exported}
+    else:
+        steps = exported
+    return {"torque": steps.get(CONTROLLER), "reference": steps.get(COMPENSATOR)}
+
+
+def load_csv(path: Path) -> dict:
+    with path.open() as f:
+        header = f.readline().strip().split(",")
+    table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return {name: table[:, j] for j, name in enumerate(header)}
+
+
+def score(data: dict, planner, t_start: float, t_end: float) -> dict:
+    """Position errors of a run against the reference path at the recorded times."""
+    t = data["time"]
+    ref = np.array([_xy(planner, float(x)) for x in t])
+    err = np.hypot(data[f"{PLANT}.x_r"] - ref[:, 0], data[f"{PLANT}.y_r"] - ref[:, 1])
+    half = t >= t_start + 0.5 * (t_end - t_start)
+    finite = np.isfinite(err)
+    return {"position_error_final_m": float(err[-1]) if finite[-1] else None,
+            "position_error_rms_m": float(np.sqrt(np.mean(err[half] ** 2))) if half.any() and finite[half].all()
+            else None,
+            "settle_time_s": settle_time(t, np.where(finite, err, np.inf)), "error_series": err}
+
+
+def _xy(planner, t):
+    ref = planner.reference(t)
+    return ref.x_rd, ref.y_rd
+
+
+def _run_triwheel(system, coupling, out, t_end, fmu_dir) -> dict:
+    result = run_system(system, out, t_end=t_end, coupling=coupling, fmu_dir=fmu_dir, progress=False, figures=False)
+    s = result.summary
+    return {"status": s["status"], "error": s.get("error"), "wall_time_s": s["wall_time_s"],
+            "t_reached_s": s["t_reached_s"], "steps": s["steps"]}
+
+
+def _run_bundle(bundle, engine, out, t_end) -> dict:
+    cmd = [sys.executable, str(bundle.runner), engine, "--out", str(out), "--t-end", repr(t_end)]
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=ENGINE_TIMEOUT_S, cwd=bundle.out_dir)
+    except subprocess.TimeoutExpired:
+        return {"status": "failed", "error": f"no result after {ENGINE_TIMEOUT_S} s"}
+    path = out / "summary.json"
+    if not path.is_file():
+        last = (proc.stderr.strip().splitlines() or [f"exit {proc.returncode}"])[-1]
+        return {"status": "failed", "error": f"{engine} ended without a result ({last})"}
+    s = json.loads(path.read_text())
+    if proc.returncode < 0:
+        s["exit"] = f"signal {-proc.returncode} after the results were written"
+    return s
+
+
+def compare(system, out_dir: Path, fmu_dir, engines=ENGINES, t_end=None, log=print) -> dict:
+    """Run ``system`` in each of ``engines`` (those installed) and write the comparison to ``out_dir``."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t_end = t_end or system.stop_time
+    params = next((c.parameters for c in system.components if c.kind == COMPENSATOR), None)
+    if params is None:
+        raise BadUsageError(f"{system.origin}: compare scores against the compensator's reference path, "
+                            f"and the system has no {COMPENSATOR}")
+    planner = BUILDERS[COMPENSATOR](dict(params)).planner
+    bundle = export_bundle(system, out_dir / "bundle", fmu_dir)
+    exported, _ = read_system(bundle.ssp)
+    rows, series = [], {}
+    for engine in engines:
+        why = why_unavailable(engine)
+        row = {"engine": engine}
+        if why:
+            row.update(status="not run", error=why)
+            rows.append(row)
+            log(f"{engine}: not run ({why})")
+            continue
+        log(f"{engine}: running ...")
+        run_out = out_dir / engine
+        if engine in ("sampled", "jacobi"):
+            row.update(_run_triwheel(system, engine, run_out, t_end, fmu_dir))
+        else:
+            row.update(_run_bundle(bundle, engine, run_out, t_end))
+        row["delay_s"] = coupling_delays(engine, _steps(system), _steps(exported), system.base_step)
+        csv = run_out / "results.csv"
+        if csv.is_file() and csv.stat().st_size:
+            data = load_csv(csv)
+            if len(data.get("time", ())):
+                scored = score(data, planner, system.start_time, t_end)
+                series[engine] = (data["time"], data[f"{PLANT}.x_r"], data[f"{PLANT}.y_r"], scored.pop("error_series"))
+                row.update(scored)
+        rows.append(row)
+    report = {"system": system.origin, "t_end_s": t_end, "settle_threshold_m": SETTLE_THRESHOLD_M,
+              "exported_step_sizes_s": _steps(exported), "own_step_sizes_s": _steps(system), "rows": rows}
+    (out_dir / "compare.json").write_text(json.dumps(report, indent=2, default=float) + "\n")
+    (out_dir / "compare.md").write_text(table(rows) + "\n")
+    if series:
+        figure(series, planner, t_end, out_dir / "compare.png")
+    return report
+
+
+def _fmt(v, scale=1.0, digits=3):
+    return "-" if v is None else f"{v * scale:.{digits}g}"
+
+
+def table(rows) -> str:
+    """The comparison as a Markdown table."""
+    lines = ["| engine | status | final [cm] | RMS 2nd half [cm] | settle [s] | wall [s] | torque / reference delay [ms] |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        d = r.get("delay_s") or {}
+        delay = f"{_fmt(d.get('torque'), 1e3)} / {_fmt(d.get('reference'), 1e3)}" if d else "-"
+        why = " ".join(str(r.get("error") or "").split())
+        status = r["status"] if r["status"] == "ok" else f"{r['status']}: {why}"[:90]
+        lines.append(f"| {r['engine']} | {status} | {_fmt(r.get('position_error_final_m'), 100)} | "
+                     f"{_fmt(r.get('position_error_rms_m'), 100)} | {_fmt(r.get('settle_time_s'))} | "
+                     f"{_fmt(r.get('wall_time_s'))} | {delay} |")
+    return "\n".join(lines)
+
+
+def figure(series: dict, planner, t_end: float, path: Path) -> None:
+    """Trajectories over the reference path, and the position error against time (log scale)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12.5, 5.5))
+    ts = np.linspace(0.0, t_end, 901)
+    ref = np.array([_xy(planner, float(t)) for t in ts])
+    ax.plot(ref[:, 0], ref[:, 1], "k-", lw=1.4, label="reference path")
+    for engine, (t, x, y, err) in series.items():
+        ok = np.isfinite(x) & np.isfinite(y) & (np.abs(x) < 1e3) & (np.abs(y) < 1e3)
+        ax.plot(x[ok], y[ok], lw=1.2, alpha=0.8, label=engine)
+        ax2.semilogy(t, np.clip(err, 1e-4, None), lw=1.0, label=engine)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.legend(fontsize=8)
+    ax.set_title("trajectories")
+    ax2.set_xlabel("time [s]")
+    ax2.set_ylabel("position error [m] (log)")
+    ax2.set_title("distance to the reference position")
+    ax2.grid(True, which="both", alpha=0.3)
+    ax2.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def run(args) -> int:
+    engines = [e.strip() for e in args.engines.split(",") if e.strip()]
+    unknown = [e for e in engines if e not in ENGINES]
+    if unknown or not engines:
+        raise BadUsageError(f"--engines {args.engines!r}: expected a comma-separated subset of {', '.join(ENGINES)}")
+    system, _ = read_system(args.system) if args.system else read_system(section_v_path())
+    fmu_dir = ensure_built(args.fmu_dir, log=lambda text: print(f"triwheel: {text}", file=sys.stderr))
+    out = args.out or Path("results") / f"compare-{system.name}-{datetime.now():%Y%m%d-%H%M%S}"
+    report = compare(system, out, fmu_dir, engines, args.t_end,
+                     log=lambda text: print(f"triwheel: compare: {text}", file=sys.stderr))
+    print(table(report["rows"]))
+    print(f"\nresults in {out}")
+    # a run that diverges is a result of the comparison, not a failure of the command
+    return 0 if any(r["status"] != "not run" for r in report["rows"]) else 1
