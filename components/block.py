@@ -1,45 +1,136 @@
-"""What every component shares: an integer clock and finite-input checks.
+"""What every component shares: its clock, the sampled-block step, finite-input checks.
 
-A component is a sampled block whose inputs and outputs are plain float
-attributes named as the FMU variables that wrap them. ``evaluate()`` computes
-the outputs from the inputs and the state without changing the state (direct
-feedthrough, sampled at a communication point); ``do_step(t, h)`` advances
-the state from t to t + h with the inputs held. ``get_state()`` /
-``set_state()`` capture everything that evolves, as a tuple of numbers.
+A component's inputs and outputs are plain float attributes named as the FMU
+variables that wrap them. ``evaluate()`` computes the outputs from the inputs
+and the state without changing the state (direct feedthrough at a
+communication point); ``do_step(t, h)`` advances the state from t to t + h with
+the inputs held, for any h > 0. ``get_state()`` / ``set_state()`` capture
+everything that evolves, as a tuple of numbers.
 """
 
-from math import isfinite
+from math import floor, isfinite
 from operator import attrgetter
 
 from .errors import InputError, require_positive
 
-#: Relative tolerance when a caller's time or step is compared with the block's own clock.
-CLOCK_TOLERANCE = 1e-9
+#: Two instants closer than this (relative to max(1 s, |t|)) are the same instant. Hosts add up
+#: communication steps in floating point (FMPy: ``time += h``), which after 10 000 steps of 1 ms
+#: is off by about 1e-12 s; 1e-9 leaves three orders of margin and is still a million times
+#: shorter than the plant's 1 ms internal step.
+TIME_TOLERANCE = 1e-9
+
+
+def same_instant(a: float, b: float) -> bool:
+    """True if a and b are one instant within :data:`TIME_TOLERANCE`."""
+    return abs(a - b) <= TIME_TOLERANCE * max(1.0, abs(a), abs(b))
 
 
 class Clock:
-    """Time as t0 + n * period with an integer n: never advanced by adding floats."""
+    """A block's time: a grid instant t0 + n * period (integer n, no float sums) or a time between two.
+
+    ``between`` is None at the grid instant n, else the time in (t_n, t_n+1) where the
+    last step ended.
+    """
 
     def __init__(self, owner: str, period: float, t0: float = 0.0):
         self.owner = owner
         self.period = require_positive(owner, "period", period)
         self.t0 = float(t0)
         self.n = 0
+        self.between = None
+
+    def instant(self, n: int) -> float:
+        return self.t0 + n * self.period
 
     @property
     def time(self) -> float:
-        return self.t0 + self.n * self.period
+        return self.instant(self.n) if self.between is None else self.between
 
-    def ticks_in(self, t: float, h: float) -> int:
-        """Number of periods in a step (t, h); raise :class:`InputError` if it is not whole or t is off-clock."""
-        tol = CLOCK_TOLERANCE * max(1.0, abs(t), self.period)
-        if abs(t - self.time) > tol:
-            raise InputError(f"{self.owner}: step requested at t = {t!r} s but the block is at t = {self.time!r} s")
+    def step_end(self, t: float, h: float) -> float:
+        """t + h for a step that starts where the block is; raise :class:`InputError` otherwise."""
+        if not (isfinite(h) and h > 0.0):
+            raise InputError(f"{self.owner}: step size {h!r} s is not allowed: a step must be finite and > 0 s")
+        if not (isfinite(t) and same_instant(t, self.time)):
+            raise InputError(f"{self.owner}: step requested from t = {t!r} s but the block is at "
+                             f"t = {self.time!r} s: a step must start where the last one ended")
+        return t + h
+
+    def whole_periods(self, h: float) -> int:
+        """k if h is k >= 1 periods (within the tolerance), else 0."""
         k = round(h / self.period)
-        if k < 1 or abs(k * self.period - h) > CLOCK_TOLERANCE * max(h, self.period):
-            raise InputError(f"{self.owner}: step size {h!r} s is not a positive integer multiple "
-                             f"of the block's period {self.period!r} s")
-        return k
+        return k if k >= 1 and abs(k * self.period - h) <= TIME_TOLERANCE * max(h, self.period) else 0
+
+    def move_to(self, t: float) -> None:
+        """Place the block at time t: on the grid instant t is (within the tolerance), else between two."""
+        n = round((t - self.t0) / self.period)
+        if same_instant(t, self.instant(n)):
+            self.n, self.between = n, None
+        else:
+            self.n, self.between = floor((t - self.t0) / self.period), t
+
+
+class SampledBlock:
+    """A block that samples its inputs at t0 + n * period and holds its outputs in between.
+
+    Subclasses define ``sample()`` (the outputs at the current sample instant, from the
+    inputs and the state; cached) and ``advance()`` (the state from instant n to n + 1,
+    after ``sample()`` of n). ``do_step`` serves any step: shorter than the period (the
+    outputs of the last sample instant are held, the state moves at the next instant)
+    or longer (one sample per instant in [t, t + h), the inputs held). The sample of an
+    instant a step ends on is taken when next evaluated, with the inputs set then.
+    """
+
+    inputs: tuple = ()
+    #: Names of the block's own state (what ``own_state()`` returns, in order).
+    state_names: tuple = ()
+
+    def __init__(self, owner: str, period: float):
+        self.clock = Clock(owner, period)
+        self._held_inputs = None       # the inputs of the held sample, while between two instants
+
+    def evaluate(self) -> None:
+        """The outputs at the block's time: a new sample at an instant, else the held sample."""
+        if self.clock.between is None:
+            self.sample()
+
+    def do_step(self, t: float, h: float) -> None:
+        clock = self.clock
+        end = clock.step_end(t, h)
+        while True:
+            next_instant = clock.instant(clock.n + 1)
+            if end < next_instant and not same_instant(end, next_instant):
+                break
+            if clock.between is None:
+                self.sample()
+            self.advance()
+            clock.n += 1
+            clock.between = None
+            if same_instant(end, next_instant):
+                return
+        if clock.between is None:
+            self.sample()
+            self._held_inputs = tuple(getattr(self, name) for name in self.inputs)
+        clock.between = end
+
+    def get_state(self) -> tuple:
+        """(n, *own state) at a sample instant; (n, *own state, time, *inputs of the held sample) between."""
+        own = self.own_state()
+        if self.clock.between is None:
+            return (self.clock.n, *own)
+        return (self.clock.n, *own, self.clock.between, *self._held_inputs)
+
+    def set_state(self, state) -> None:
+        size = 1 + len(self.state_names)
+        self.clock.n, self.clock.between = int(state[0]), None
+        self.set_own_state(state[1:size])
+        if len(state) > size:                    # between two instants: retake the held sample
+            current = tuple(getattr(self, name) for name in self.inputs)
+            held = tuple(float(v) for v in state[size + 1:])
+            write_attributes(self, self.inputs, held)
+            self.sample()
+            write_attributes(self, self.inputs, current)
+            self._held_inputs = held
+            self.clock.between = float(state[size])
 
 
 def check_finite(owner: str, names, values) -> None:

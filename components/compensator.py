@@ -13,7 +13,8 @@ state    sample counter; y_c1 (the integral in eq. 34)
 parameters  CompensatorParameters
 
 Each sample (period 100 ms) infers the normalised compensations from the
-measured posture error and holds them for the period. The outputs describe the
+measured posture error and holds them for the period (all outputs are held
+between sample instants, block.SampledBlock). The outputs describe the
 corrected reference as a segment valid from t_c: y_c(t) = y_c + (t - t_c) u_c +
 (t - t_c)^2 / 2 u_c_dot, with u_c_dot analytic from the spline and the held
 compensations (docs/reconstruction.md), so the 100 Hz controller never
@@ -23,9 +24,10 @@ differentiates the 10 Hz jumps.
 from dataclasses import dataclass
 from math import atan2, cos, hypot, pi, sin, sqrt
 
-from .block import Clock, check_finite
+from .block import SampledBlock, check_finite
 from .errors import require_finite, require_positive
 from .fuzzy import FuzzyEngine, load_rule_base
+from .parameters import group, parameter
 from .planner import Planner, PlannerParameters
 from .robot import RobotParameters
 from .sensor import PostureSensor, SensorParameters
@@ -44,14 +46,14 @@ SECTION_V_TURN_GAIN = 5.0
 class CompensatorParameters:
     """Nominal geometry, output scaling, rule file, sample period, planner and sensor."""
 
-    robot: RobotParameters = RobotParameters()
-    speed_gain: float = SECTION_V_SPEED_GAIN
-    turn_gain: float = SECTION_V_TURN_GAIN
-    rule_file: str | None = None
-    sample_period: float = 0.1
-    y_c1_0: float = 0.0
-    planner: PlannerParameters = PlannerParameters()
-    sensor: SensorParameters = SensorParameters()
+    robot: RobotParameters = group(RobotParameters(), prefix="nominal: ", only=("a", "rho_r", "rho_f"))
+    speed_gain: float = parameter(SECTION_V_SPEED_GAIN, "1", "Delta v = speed_gain * v_d * fuzzy output (Sec. V)")
+    turn_gain: float = parameter(SECTION_V_TURN_GAIN, "m/s2", "Delta omega = turn_gain / v_d * fuzzy output (Sec. V)")
+    rule_file: str = parameter("", "", "fuzzy rule file (TOML); empty: the packaged Table I")
+    sample_period: float = parameter(0.1, "s", "compensator sample period")
+    y_c1_0: float = parameter(0.0, "rad", "initial corrected spin-angle reference")
+    planner: PlannerParameters = group(PlannerParameters())
+    sensor: SensorParameters = group(SensorParameters())
 
     def __post_init__(self):
         for name in ("speed_gain", "turn_gain", "sample_period"):
@@ -97,27 +99,47 @@ def corrected_references(ref, dv, dw, a, rho, speed_gain, turn_gain):
     return u_c1, u_c1_dot, y_c2, u_c2, u_c2_dot
 
 
-class KinematicCompensator:
+#: Unit and meaning of every input and output.
+SIGNALS = {
+    "x_r": ("m", "true x of the rear-axle centre"), "y_r": ("m", "true y of the rear-axle centre"),
+    "theta": ("rad", "true heading"),
+    "y_c1": ("rad", "corrected spin-angle reference at t_c (eq. 34)"),
+    "y_c2": ("rad", "corrected steering reference at t_c (eq. 34)"),
+    "u_c1": ("rad/s", "corrected spin-rate reference at t_c (eq. 33)"),
+    "u_c2": ("rad/s", "corrected steering-rate reference at t_c (eq. 33)"),
+    "u_c1_dot": ("rad/s2", "time derivative of u_c1"), "u_c2_dot": ("rad/s2", "time derivative of u_c2"),
+    "t_c": ("s", "time of this reference segment (the sample time)"),
+    "x_rd": ("m", "desired x"), "y_rd": ("m", "desired y"), "theta_d": ("rad", "desired heading"),
+    "phi_d": ("rad", "desired steering angle"), "x_m": ("m", "measured x"), "y_m": ("m", "measured y"),
+    "theta_m": ("rad", "measured heading"), "d_e": ("m", "distance to the desired position"),
+    "los_e": ("rad", "line-of-sight angle"), "theta_e": ("rad", "heading error (eq. 35)"),
+    "delta_v": ("m/s", "speed compensation Delta v"), "delta_omega": ("rad/s", "turn-rate compensation Delta omega"),
+}
+
+
+class KinematicCompensator(SampledBlock):
     """Fuzzy kinematic compensator with its motion planner and posture sensor."""
 
     inputs = INPUT_NAMES
     outputs = REFERENCE_NAMES + DIAGNOSTIC_NAMES
+    signals = SIGNALS
+    state_names = ("y_c1",)
     #: Inputs each output depends on directly: y_c1 (state), t_c and the desired posture (time) on none.
     dependencies = {name: (() if name in ("y_c1", "t_c", "x_rd", "y_rd", "theta_d", "phi_d") else INPUT_NAMES)
                     for name in REFERENCE_NAMES + DIAGNOSTIC_NAMES}
 
     def __init__(self, params: CompensatorParameters = CompensatorParameters()):
+        super().__init__("KinematicCompensator", params.sample_period)
         self.params = params
-        self.engine = FuzzyEngine(load_rule_base(params.rule_file))
+        self.engine = FuzzyEngine(load_rule_base(params.rule_file or None))
         self.planner = Planner(params.planner, params.robot.rho)
         self.sensor = PostureSensor(params.sensor)
-        self.clock = Clock("KinematicCompensator", params.sample_period)
         self._a, self._rho = params.robot.a, params.robot.rho
         self.x_r, self.y_r, self.theta = 0.0, 0.0, 0.0
         self.set_state((0, params.y_c1_0))
 
-    def evaluate(self) -> None:
-        """Sample the posture at the block's time and compute the reference segment (no state change)."""
+    def sample(self) -> None:
+        """Sample the posture at the sample instant and compute the reference segment (no state change)."""
         key = (self.clock.n, self.x_r, self.y_r, self.theta)
         if key == self._key:
             return
@@ -140,23 +162,18 @@ class KinematicCompensator:
         self.delta_omega = p.turn_gain * dw / ref.v_d
         self._key = key
 
-    def do_step(self, t: float, h: float) -> None:
-        """Advance whole sample periods; y_c1 integrates the segment exactly (eq. 34)."""
-        k = self.clock.ticks_in(t, h)
+    def advance(self) -> None:
+        """y_c1 over one sample period: the segment's polynomial integrated exactly (eq. 34)."""
         T = self.clock.period
-        for _ in range(k):
-            self.evaluate()
-            self._y_c1 += T * self.u_c1 + 0.5 * T * T * self.u_c1_dot
-            self.clock.n += 1
-            self.y_c1 = self._y_c1
+        self._y_c1 += T * self.u_c1 + 0.5 * T * T * self.u_c1_dot
+        self.y_c1 = self._y_c1
 
-    def get_state(self):
-        """(sample counter, y_c1)."""
-        return (self.clock.n, self._y_c1)
+    def own_state(self):
+        """(y_c1,) (the state is (sample counter, y_c1), see SampledBlock.get_state)."""
+        return (self._y_c1,)
 
-    def set_state(self, state):
-        self.clock.n = int(state[0])
-        self._y_c1 = self.y_c1 = float(state[1])
+    def set_own_state(self, state):
+        self._y_c1 = self.y_c1 = float(state[0])
         self._key = None
         for name in self.outputs:
             if name != "y_c1":

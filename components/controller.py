@@ -12,17 +12,21 @@ state    sample counter; Theta_hat
 parameters  ControllerParameters: nominal geometry (eta_a), K_s, Lambda, Gamma
             (diagonals), Theta_hat(0), sample period (10 ms)
 
-At each sample t the reference segment is evaluated at t - t_c; the adaptive law
-Theta_hat_dot = -Gamma^-1 Delta^T s (40) is integrated with forward Euler over the
-sample period (Gamma is an inverse gain, ERRATA.md).
+At each sample instant t the reference segment is evaluated at t - t_c; the
+adaptive law Theta_hat_dot = -Gamma^-1 Delta^T s (40) is integrated with forward
+Euler over the sample period, the update applied at the next sample instant.
+Gamma is an inverse gain, as (40) prints it (used as a direct gain, Section V's
+Gamma = diag(20, 10, 100, 1000) diverges at 100 Hz).
+Between sample instants the outputs are held (block.SampledBlock).
 """
 
 from dataclasses import dataclass
 from math import isfinite
 
-from .block import Clock, check_finite
+from .block import SampledBlock, check_finite
 from .dynamics import input_matrix_inverse, regressor
 from .errors import ParameterError, require_positive
+from .parameters import group, parameter
 from .robot import RobotParameters
 
 ENCODER_NAMES = ("varphi_3", "phi", "u1", "u2")
@@ -35,12 +39,14 @@ OUTPUT_NAMES = ("tau1", "tau2", "theta_hat1", "theta_hat2", "theta_hat3", "theta
 class ControllerParameters:
     """Section V gains: K_s = diag(10, 10), Lambda = diag(4, 4), Gamma = diag(20, 10, 100, 1000)."""
 
-    robot: RobotParameters = RobotParameters()
-    K_s: tuple = (10.0, 10.0)
-    Lambda: tuple = (4.0, 4.0)
-    Gamma: tuple = (20.0, 10.0, 100.0, 1000.0)
-    theta_hat_0: tuple = (0.1, 0.1, 0.1, 0.001)
-    sample_period: float = 0.01
+    robot: RobotParameters = group(RobotParameters(), prefix="nominal: ", only=("a", "rho_r", "rho_f"))
+    K_s: tuple = parameter((10.0, 10.0), "N.m.s", "sliding gain K_s[{i}] (eq. 40)", tunable=True)
+    Lambda: tuple = parameter((4.0, 4.0), "1/s", "sliding-surface slope Lambda[{i}] (eq. 37)", tunable=True)
+    Gamma: tuple = parameter((20.0, 10.0, 100.0, 1000.0), "kg-1.m-2.s-2",
+                             "adaptation inverse gain Gamma[{i}] (eq. 40)", tunable=True)
+    theta_hat_0: tuple = parameter((0.1, 0.1, 0.1, 0.001), "kg.m2",
+                                   tuple(f"initial estimate of {x}" for x in ("eta_a^2 I_1", "I_2", "I_3", "I_m")))
+    sample_period: float = parameter(0.01, "s", "controller sample period")
 
     def __post_init__(self):
         for name, size in (("K_s", 2), ("Lambda", 2), ("Gamma", 4)):
@@ -57,24 +63,43 @@ class ControllerParameters:
                            require_positive("DynamicController", "sample_period", self.sample_period))
 
 
-class DynamicController:
+#: Unit and meaning of every input and output.
+SIGNALS = {
+    "varphi_3": ("rad", "encoder: front-wheel spin angle y_1"), "phi": ("rad", "encoder: steering angle y_2"),
+    "u1": ("rad/s", "encoder: spin rate"), "u2": ("rad/s", "encoder: steering rate"),
+    "y_c1": ("rad", "corrected spin-angle reference at t_c (eq. 34)"),
+    "y_c2": ("rad", "corrected steering reference at t_c (eq. 34)"),
+    "u_c1": ("rad/s", "corrected spin-rate reference at t_c (eq. 33)"),
+    "u_c2": ("rad/s", "corrected steering-rate reference at t_c (eq. 33)"),
+    "u_c1_dot": ("rad/s2", "time derivative of u_c1"), "u_c2_dot": ("rad/s2", "time derivative of u_c2"),
+    "t_c": ("s", "time of the reference segment"),
+    "tau1": ("N.m", "spin torque (eq. 40)"), "tau2": ("N.m", "steering torque (eq. 40)"),
+    "theta_hat1": ("kg.m2", "estimate of eta_a^2 I_1"), "theta_hat2": ("kg.m2", "estimate of I_2"),
+    "theta_hat3": ("kg.m2", "estimate of I_3"), "theta_hat4": ("kg.m2", "estimate of I_m"),
+    "s1": ("rad/s", "sliding variable s_1 (eq. 37)"), "s2": ("rad/s", "sliding variable s_2 (eq. 37)"),
+}
+
+
+class DynamicController(SampledBlock):
     """Adaptive sliding-mode tracking of (y_c, u_c); see the module docstring."""
 
     inputs = INPUT_NAMES
     outputs = OUTPUT_NAMES
+    signals = SIGNALS
+    state_names = ("theta_hat1", "theta_hat2", "theta_hat3", "theta_hat4")
     #: Inputs each output depends on directly: tau and s on all inputs, Theta_hat on none (it is state).
     dependencies = {name: (() if name.startswith("theta_hat") else INPUT_NAMES) for name in OUTPUT_NAMES}
 
     def __init__(self, params: ControllerParameters = ControllerParameters()):
+        super().__init__("DynamicController", params.sample_period)
         self.params = params
-        self.clock = Clock("DynamicController", params.sample_period)
         self._eta_a = params.robot.eta_a
         for name in INPUT_NAMES:
             setattr(self, name, 0.0)
         self.set_state((0, *params.theta_hat_0))
 
-    def evaluate(self) -> None:
-        """Control law (40) at the block's time from the current inputs (no state change)."""
+    def sample(self) -> None:
+        """Control law (40) at the sample instant from the current inputs (no state change)."""
         inputs = (self.varphi_3, self.phi, self.u1, self.u2, self.y_c1, self.y_c2, self.u_c1, self.u_c2,
                   self.u_c1_dot, self.u_c2_dot, self.t_c)
         key = (self.clock.n, inputs)
@@ -105,25 +130,20 @@ class DynamicController:
         self._theta_hat_dot = (-(a1 * s1) / g1, -(a2 * s1) / g2, -(a3 * s1) / g3, -(a4 * s1 + b4 * s2) / g4)
         self._key = key
 
-    def do_step(self, t: float, h: float) -> None:
-        """Advance whole sample periods, integrating the adaptive law with forward Euler."""
-        k = self.clock.ticks_in(t, h)
+    def advance(self) -> None:
+        """Theta_hat over one sample period: forward Euler on the adaptive law (40)."""
         T = self.clock.period
-        for _ in range(k):
-            self.evaluate()
-            self._set_theta_hat(tuple(th + T * d for th, d in zip(self._theta_hat, self._theta_hat_dot)))
-            self.clock.n += 1
+        self._set_theta_hat(tuple(th + T * d for th, d in zip(self._theta_hat, self._theta_hat_dot)))
 
     def _set_theta_hat(self, theta_hat):
         self._theta_hat = theta_hat
         self.theta_hat1, self.theta_hat2, self.theta_hat3, self.theta_hat4 = theta_hat
         self._key = None
 
-    def get_state(self):
-        """(sample counter, theta_hat1..4)."""
-        return (self.clock.n, *self._theta_hat)
+    def own_state(self):
+        """theta_hat1..4 (the state is (sample counter, theta_hat1..4), see SampledBlock.get_state)."""
+        return self._theta_hat
 
-    def set_state(self, state):
-        self.clock.n = int(state[0])
-        self._set_theta_hat(tuple(float(v) for v in state[1:5]))
+    def set_own_state(self, theta_hat):
+        self._set_theta_hat(tuple(float(v) for v in theta_hat))
         self.tau1 = self.tau2 = self.s1 = self.s2 = 0.0

@@ -53,7 +53,7 @@ def acceleration(phi, u1, u2, tau1, tau2, Theta, eta_a):
 
 
 def regressor(phi, u2, us1, us2, us1_dot, us2_dot, eta_a):
-    """Regressor Delta(y, u, u_s, u_s_dot) of eq. (38), the 2x4 matrix of ERRATA.md.
+    """Regressor Delta(y, u, u_s, u_s_dot) of eq. (38): 2x4 (the paper prints a third row of zeros, an artefact).
 
     M(y) u_s_dot + C(y, u) u_s = Delta Theta.
     """

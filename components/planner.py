@@ -2,9 +2,9 @@
 
 Contract
 --------
-parameters  waypoints ((x, y), ...) [m]; duration t_f [s]; start_heading_deg
-            (tangent clamp at the first waypoint, None for not-a-knot);
-            rho = rho_r + rho_f [m] for the steering reference
+parameters  waypoints ((x, y), ...) [m]; duration t_f [s]; start_heading [rad]
+            and clamp_start_heading (tangent clamped at the first waypoint, else
+            not-a-knot); rho = rho_r + rho_f [m] for the steering reference
 output      Reference at time t: x_rd, y_rd [m], theta_d, phi_d [rad],
             v_d [m/s], omega_d [rad/s] and their time derivatives up to the
             order (33)-(34) need, all analytic from the spline.
@@ -21,14 +21,14 @@ from dataclasses import dataclass
 from math import atan, atan2, cos, isfinite, radians, sin, sqrt
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
-from .errors import ParameterError, require_positive
+from .errors import ParameterError, require_finite, require_positive
+from .parameters import parameter
 
 #: The 11 intermediate points of Section V [m].
 SECTION_V_WAYPOINTS = ((0.0, 0.0), (2.0, 9.0), (5.0, 16.0), (9.0, 20.0), (13.0, 18.0), (14.5, 15.0),
                        (17.0, 11.0), (22.0, 13.0), (22.0, 20.0), (17.0, 22.0), (13.0, 18.0))
-#: Time to run the path (not given in the paper; ERRATA.md: about 60 m, 45 s keeps v_d >= 1.15 m/s).
+#: Time to run the path (not given in the paper): the path is about 60 m, and 45 s keeps v_d >= 1.15 m/s.
 DEFAULT_DURATION = 45.0
 #: Desired start heading of Section V [deg].
 DEFAULT_START_HEADING_DEG = 45.0
@@ -38,9 +38,11 @@ DEFAULT_START_HEADING_DEG = 45.0
 class PlannerParameters:
     """Waypoints and timing of the reference path."""
 
-    waypoints: tuple = SECTION_V_WAYPOINTS
-    duration: float = DEFAULT_DURATION
-    start_heading_deg: float | None = DEFAULT_START_HEADING_DEG
+    waypoints: tuple = parameter(SECTION_V_WAYPOINTS, "m", "planner waypoints 'x1,y1; x2,y2; ...'",
+                                 flat=(str, lambda w: format_waypoints(w), lambda s: parse_waypoints(s)))
+    duration: float = parameter(DEFAULT_DURATION, "s", "time to run the path, t_f")
+    clamp_start_heading: bool = parameter(True, "", "clamp the spline's start tangent to start_heading")
+    start_heading: float = parameter(radians(DEFAULT_START_HEADING_DEG), "rad", "desired start heading")
 
     def __post_init__(self):
         pts = tuple(tuple(float(c) for c in p) for p in self.waypoints)
@@ -54,8 +56,8 @@ class PlannerParameters:
                 raise ParameterError(f"Planner: waypoints {i} and {i + 1} are both {pts[i]!r}; consecutive waypoints must differ")
         object.__setattr__(self, "waypoints", pts)
         object.__setattr__(self, "duration", require_positive("Planner", "duration", self.duration))
-        if self.start_heading_deg is not None and not isfinite(float(self.start_heading_deg)):
-            raise ParameterError(f"Planner: parameter start_heading_deg = {self.start_heading_deg!r} must be finite")
+        object.__setattr__(self, "start_heading", require_finite("Planner", "start_heading", self.start_heading))
+        object.__setattr__(self, "clamp_start_heading", bool(self.clamp_start_heading))
 
 
 def parse_waypoints(text: str) -> tuple:
@@ -95,19 +97,19 @@ class Planner:
     """Cubic-spline reference q_d(t); see the module docstring."""
 
     def __init__(self, params: PlannerParameters = PlannerParameters(), rho: float = 1.25):
+        from scipy.interpolate import CubicSpline     # here, not at import: the plant and the controller need no scipy
         self.params = params
         self.rho = require_positive("Planner", "rho", rho)
         pts = np.array(params.waypoints)
         chords = np.hypot(*np.diff(pts, axis=0).T)
         knots = np.concatenate(([0.0], np.cumsum(chords))) / chords.sum() * params.duration
-        if params.start_heading_deg is None:
+        if not params.clamp_start_heading:
             start = "not-a-knot" if len(pts) > 3 else "natural"
         else:
             speed = chords.sum() / params.duration
-            psi = radians(params.start_heading_deg)
+            psi = params.start_heading
             start = (1, np.array([speed * cos(psi), speed * sin(psi)]))
         self.spline = CubicSpline(knots, pts, bc_type=(start, "natural"))
-        self.path_length = float(chords.sum())
         # The piecewise-cubic coefficients as plain floats: reference() runs at every
         # compensator sample, and evaluating a cubic by hand costs a few microseconds
         # where four CubicSpline calls cost about sixty (scipy builds the spline).
@@ -149,7 +151,3 @@ class Planner:
         w2 = (N2 - 2.0 * w1 * D1 - w * D2) / D
         return Reference(t=t, x_rd=x, y_rd=y, theta_d=atan2(y1, x1), phi_d=atan(self.rho * w / v),
                          v_d=v, v_d_dot=v1, v_d_ddot=v2, omega_d=w, omega_d_dot=w1, omega_d_ddot=w2)
-
-    def sample(self, times):
-        """Vectorised (x_rd, y_rd) at many times, for plots."""
-        return np.array([self.flat_outputs(float(t))[0] for t in times])

@@ -9,10 +9,13 @@ outputs  x_r, y_r         rear-axle centre Q_r [m]
          varphi_3         front-wheel spin angle y_1 [rad]
          u1, u2           privileged velocities varphi_3_dot, phi_dot [rad/s]
 state    the seven outputs (no direct feedthrough: outputs are the state)
-parameters  RobotParameters (true plant), initial state, internal_step [s]
+parameters  PlantParameters: RobotParameters (true plant), initial state,
+            internal_step [s]
 
 Integration: classical 4th-order Runge-Kutta at a fixed internal step (default
-1 ms). RK4 because the right-hand side is smooth, the step is fixed by the
+1 ms). A communication step h that is k internal steps takes k steps of
+internal_step; any other h takes ceil(h / internal_step) equal substeps of h / k
+(the internal step is an upper bound). RK4 because the right-hand side is smooth, the step is fixed by the
 co-simulation grid, and its O(h^4) energy drift at 1 ms is below 1e-9 of the
 kinetic energy over 10 s (tests/components/test_dynamics.py); an adaptive
 scipy solver would re-enter Python more often per step and make results depend
@@ -20,10 +23,11 @@ on tolerances rather than on the grid.
 """
 
 from dataclasses import dataclass
-from math import cos, isfinite, sin
+from math import ceil, cos, isfinite, sin
 
-from .block import Clock, check_finite
+from .block import TIME_TOLERANCE, Clock, check_finite
 from .errors import InputError, require_finite, require_positive
+from .parameters import group, parameter
 from .robot import RobotParameters
 
 STATE_NAMES = ("x_r", "y_r", "theta", "phi", "varphi_3", "u1", "u2")
@@ -34,13 +38,13 @@ INPUT_NAMES = ("tau1", "tau2")
 class PlantInitialState:
     """Initial state; Section V starts at (10 m, 0, 0 deg) from rest."""
 
-    x_r: float = 10.0
-    y_r: float = 0.0
-    theta: float = 0.0
-    phi: float = 0.0
-    varphi_3: float = 0.0
-    u1: float = 0.0
-    u2: float = 0.0
+    x_r: float = parameter(10.0, "m", "initial x of the rear-axle centre")
+    y_r: float = parameter(0.0, "m", "initial y of the rear-axle centre")
+    theta: float = parameter(0.0, "rad", "initial heading")
+    phi: float = parameter(0.0, "rad", "initial steering angle")
+    varphi_3: float = parameter(0.0, "rad", "initial front-wheel spin angle")
+    u1: float = parameter(0.0, "rad/s", "initial spin rate")
+    u2: float = parameter(0.0, "rad/s", "initial steering rate")
 
     def __post_init__(self):
         for name in STATE_NAMES:
@@ -50,16 +54,44 @@ class PlantInitialState:
         return tuple(getattr(self, name) for name in STATE_NAMES)
 
 
+#: RK4 step of the plant (an upper bound for steps that are not whole multiples of it) [s].
+DEFAULT_INTERNAL_STEP = 1e-3
+
+
+@dataclass(frozen=True)
+class PlantParameters:
+    """The true robot, its initial state and the integration step."""
+
+    robot: RobotParameters = group(RobotParameters(), prefix="true plant: ")
+    initial: PlantInitialState = group(PlantInitialState(), suffix="0")
+    internal_step: float = parameter(DEFAULT_INTERNAL_STEP, "s", "RK4 integration step (upper bound)")
+
+
+#: Unit and meaning of every input and output.
+SIGNALS = {
+    "tau1": ("N.m", "spin torque on the front wheel"), "tau2": ("N.m", "steering torque on the front wheel"),
+    "x_r": ("m", "x of the rear-axle centre Q_r"), "y_r": ("m", "y of the rear-axle centre Q_r"),
+    "theta": ("rad", "heading (continuous)"), "phi": ("rad", "steering angle y_2"),
+    "varphi_3": ("rad", "front-wheel spin angle y_1"), "u1": ("rad/s", "spin rate varphi_3_dot"),
+    "u2": ("rad/s", "steering rate phi_dot"),
+}
+
+
 class Plant:
     """Tri-wheeled robot simulator; see the module docstring for the contract."""
 
     inputs = INPUT_NAMES
     outputs = STATE_NAMES
+    signals = SIGNALS
     #: Inputs each output depends on directly (none: the outputs are the state).
     dependencies = {name: () for name in STATE_NAMES}
 
+    @classmethod
+    def from_parameters(cls, params: PlantParameters) -> "Plant":
+        return cls(params.robot, params.initial, params.internal_step)
+
     def __init__(self, robot: RobotParameters = RobotParameters(),
-                 initial: PlantInitialState = PlantInitialState(), internal_step: float = 1e-3):
+                 initial: PlantInitialState = PlantInitialState(), internal_step: float = DEFAULT_INTERNAL_STEP):
         self.robot = robot
         self.initial = initial
         self.clock = Clock("Plant", require_positive("Plant", "internal_step", internal_step))
@@ -79,17 +111,26 @@ class Plant:
         self._x = x
 
     def do_step(self, t: float, h: float) -> None:
-        """Integrate from t to t + h with (tau1, tau2) held, in whole internal steps."""
+        """Integrate from t to t + h with (tau1, tau2) held, in substeps no longer than internal_step."""
         check_finite("Plant", INPUT_NAMES, (self.tau1, self.tau2))
-        k = self.clock.ticks_in(t, h)
+        clock = self.clock
+        end = clock.step_end(t, h)
+        k = whole = clock.whole_periods(h)
+        substep = clock.period
+        if not whole:
+            k = max(1, ceil(h / clock.period - TIME_TOLERANCE))
+            substep = h / k
         try:
-            x = self._integrate(self._x, k, self.clock.period)
+            x = self._integrate(self._x, k, substep)
         except (ValueError, OverflowError, ZeroDivisionError):   # sin(inf), inf * 0, singular M: diverged
             x = (float("nan"),) * len(STATE_NAMES)
         if not isfinite(sum(x)):
             raise InputError(f"Plant: the state diverged (not finite) at t = {t + h!r} s "
                              f"with tau1 = {self.tau1!r}, tau2 = {self.tau2!r}: {dict(zip(STATE_NAMES, x))}")
-        self.clock.n += k
+        if whole and clock.between is None:
+            clock.n += k                          # on the grid: time stays t0 + n * internal_step exactly
+        else:
+            clock.move_to(end)
         self._publish(x)
 
     def _integrate(self, x, steps, h):
@@ -137,9 +178,12 @@ class Plant:
 
     # -- state ----------------------------------------------------------------
     def get_state(self):
-        """(step counter, x_r, y_r, theta, phi, varphi_3, u1, u2)."""
-        return (self.clock.n, *self._x)
+        """(step counter, x_r, y_r, theta, phi, varphi_3, u1, u2), then the time if it is off the step grid."""
+        off_grid = () if self.clock.between is None else (self.clock.between,)
+        return (self.clock.n, *self._x, *off_grid)
 
     def set_state(self, state):
+        size = 1 + len(STATE_NAMES)
         self.clock.n = int(state[0])
-        self._publish(tuple(float(v) for v in state[1:]))
+        self.clock.between = float(state[size]) if len(state) > size else None
+        self._publish(tuple(float(v) for v in state[1:size]))

@@ -2,14 +2,15 @@
 
 Contract
 --------
-Parameters (Section V of the paper, plus b from ERRATA.md), SI units:
+Parameters (Section V of the paper, plus b), SI units:
     a        wheel radius [m]
     rho_r    mass centre C_4 to rear axle Q_r [m]
     rho_f    mass centre C_4 to front wheel C_3 [m]
     l, w     platform length and width [m]
     m_p      platform mass [kg];  m_p_edge  mass of the platform edge m'_p [kg]
     m_w      wheel mass [kg];     m_w_rim   mass of the wheel rim m'_w [kg]
-    b        half the rear-axle width [m] (not in the paper; 0.5 m, ERRATA.md)
+    b        half the rear-axle width [m] (not in the paper: 0.5 m, derived from the
+             paper's Theta_true = [eta_a^2 I_1, I_2, I_3, I_m], docs/reconstruction.md)
 Derived (eq. 31): rho, eta_a = a/rho, eta_b = b/rho, I_m, I_p, I_1, I_2, I_3,
 and Theta = [eta_a^2 I_1, I_2, I_3, I_m] (Sec. IV-C).
 """
@@ -17,22 +18,23 @@ and Theta = [eta_a^2 I_1, I_2, I_3, I_m] (Sec. IV-C).
 from dataclasses import dataclass, fields
 
 from .errors import require_positive
+from .parameters import parameter
 
 
 @dataclass(frozen=True)
 class RobotParameters:
     """Geometry and masses of the robot; every field must be finite and > 0."""
 
-    a: float = 0.3
-    rho_r: float = 0.5
-    rho_f: float = 0.75
-    l: float = 1.75
-    w: float = 1.5
-    m_p: float = 20.0
-    m_p_edge: float = 6.0
-    m_w: float = 1.0
-    m_w_rim: float = 2.0
-    b: float = 0.5
+    a: float = parameter(0.3, "m", "wheel radius")
+    rho_r: float = parameter(0.5, "m", "mass centre to rear axle")
+    rho_f: float = parameter(0.75, "m", "mass centre to front wheel")
+    l: float = parameter(1.75, "m", "platform length")
+    w: float = parameter(1.5, "m", "platform width")
+    m_p: float = parameter(20.0, "kg", "platform mass")
+    m_p_edge: float = parameter(6.0, "kg", "mass of the platform edge m'_p")
+    m_w: float = parameter(1.0, "kg", "wheel mass")
+    m_w_rim: float = parameter(2.0, "kg", "mass of the wheel rim m'_w")
+    b: float = parameter(0.5, "m", "half the rear-axle width")
 
     def __post_init__(self):
         for f in fields(self):
@@ -83,8 +85,3 @@ class RobotParameters:
     def Theta(self) -> tuple:
         """Parameter vector Theta = [eta_a^2 I_1, I_2, I_3, I_m] of eq. (38)."""
         return (self.eta_a ** 2 * self.I_1, self.I_2, self.I_3, self.I_m)
-
-    def scaled(self, mass_factor: float = 1.0) -> "RobotParameters":
-        """Copy with every mass multiplied by ``mass_factor`` (inertias scale with it)."""
-        return RobotParameters(**{**self.__dict__, **{k: getattr(self, k) * mass_factor
-                                                      for k in ("m_p", "m_p_edge", "m_w", "m_w_rim")}})

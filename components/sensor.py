@@ -17,6 +17,7 @@ from math import radians
 import numpy as np
 
 from .errors import ParameterError, require_finite
+from .parameters import parameter
 
 SECTION_V_SIGMA_POSITION = 0.10
 SECTION_V_SIGMA_HEADING = radians(5.0)
@@ -26,10 +27,10 @@ SECTION_V_SIGMA_HEADING = radians(5.0)
 class SensorParameters:
     """Noise switch, standard deviations and seed."""
 
-    noise: bool = False
-    sigma_position: float = SECTION_V_SIGMA_POSITION
-    sigma_heading: float = SECTION_V_SIGMA_HEADING
-    seed: int = 0
+    noise: bool = parameter(False, "", "Gaussian noise on the measured posture")
+    sigma_position: float = parameter(SECTION_V_SIGMA_POSITION, "m", "position noise standard deviation")
+    sigma_heading: float = parameter(SECTION_V_SIGMA_HEADING, "rad", "heading noise standard deviation")
+    seed: int = parameter(0, "", "noise seed (>= 0)")
 
     def __post_init__(self):
         for name in ("sigma_position", "sigma_heading"):

@@ -17,19 +17,15 @@ import weakref
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement, tostring
 
-from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Integer, Real, String
-from pythonfmu.enums import Fmi2Initial, Fmi2Status, Fmi2Variability
+from pythonfmu import DefaultExperiment, Fmi2Slave
+from pythonfmu.enums import Fmi2Status
 
-from ..components import DynamicController, KinematicCompensator, Plant
-from ..components.block import attribute_reader, write_attributes
-from ..components.configure import BUILDERS, PARAMETERS, SIGNALS
+from ..components.block import SampledBlock, attribute_reader, write_attributes
+from ..components.configure import BUILDERS, KINDS, PARAMETERS
 from ..components.errors import TriwheelError
-from ..components.fuzzy import DEFAULT_RULE_FILE
+from .variables import add_units, input_variable, output_variable, parameter_variable, resolve_rule_file
 
-COMPONENT_CLASSES = {"Plant": Plant, "DynamicController": DynamicController,
-                     "KinematicCompensator": KinematicCompensator}
-_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
-_CAST = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
+COMPONENT_CLASSES = {kind: cls for kind, (cls, _, _) in KINDS.items()}
 #: The module through which the FMU's C front (fmus/front/fmi2_front.c) takes the slave just made.
 HANDOVER_MODULE = "triwheel_fmi_front"
 
@@ -65,23 +61,17 @@ class ComponentSlave(Fmi2Slave):
         self._initialized = False
         self.default_experiment = DefaultExperiment(start_time=0.0, step_size=self.default_step)
         for spec in PARAMETERS[self.kind]:
-            self.register_variable(_TYPES[spec.type](
-                spec.name, causality=Fmi2Causality.parameter,
-                variability=Fmi2Variability.tunable if spec.tunable else Fmi2Variability.fixed,
-                description=f"{spec.description}" + (f" [{spec.unit}]" if spec.unit else ""),
-                getter=lambda n=spec.name: self._params[n],
-                setter=lambda v, n=spec.name, t=spec.type: self._set_parameter(n, _CAST[t](v))))
-        signals = SIGNALS[self.kind]
+            self.register_variable(parameter_variable(
+                spec, getter=lambda n=spec.name: self._params[n],
+                setter=lambda v, n=spec.name: self._set_parameter(n, v)))
         for name in cls.inputs:
-            unit, text = signals[name]
-            self.register_variable(Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
-                                        description=f"{text} [{unit}]", getter=lambda n=name: self._input_values()[n],
-                                        setter=lambda v, n=name: self._set_input(n, v)))
+            self.register_variable(input_variable(name, cls.signals[name],
+                                                  getter=lambda n=name: self._input_values()[n],
+                                                  setter=lambda v, n=name: self._set_input(n, v)))
+        held = issubclass(cls, SampledBlock)         # outputs change only at sample instants
         for name in cls.outputs:
-            unit, text = signals[name]
-            self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-                                        initial=Fmi2Initial.calculated, description=f"{text} [{unit}]",
-                                        getter=lambda n=name: self._output(n)))
+            self.register_variable(output_variable(name, cls.signals[name], getter=lambda n=name: self._output(n),
+                                                   held=held))
         by_name = {v.name: vr for vr, v in self.vars.items()}
         self._output_vr = {by_name[n]: n for n in cls.outputs}
         self._input_vr = {by_name[n]: n for n in cls.inputs}
@@ -113,14 +103,13 @@ class ComponentSlave(Fmi2Slave):
             self._component = None
         self._fresh = False
 
-    def _builder_kwargs(self):
-        if self.kind != "KinematicCompensator":
-            return {}
-        # Data files are read from this instance's own resources: the package's modules may have
-        # been imported from another instance's folder, deleted since (modules stay cached).
-        package = __package__.rsplit(".", 1)[0]
-        own = Path(self.resources or ".") / package / "components" / "data" / DEFAULT_RULE_FILE
-        return {"resource_dir": self.resources, "default_rule_file": str(own) if own.is_file() else None}
+    def _build_values(self):
+        """The parameters as the component is built from them: the rule file found in the resources."""
+        values = dict(self._params)
+        if "rule_file" in values:
+            values["rule_file"] = resolve_rule_file(values["rule_file"], self.resources,
+                                                    __package__.rsplit(".", 1)[0])
+        return values
 
     def _input_values(self) -> dict:
         """The inputs: held here until the component exists, then by the component alone."""
@@ -140,7 +129,7 @@ class ComponentSlave(Fmi2Slave):
 
     def _ensure_component(self):
         if self._component is None:
-            comp = self._component = BUILDERS[self.kind](dict(self._params), **self._builder_kwargs())
+            comp = self._component = BUILDERS[self.kind](self._build_values())
             self._component_vars = vars(comp)          # inputs are plain attributes (components.block)
             comp.clock.t0 = self._start_time
             write_attributes(comp, tuple(self._inputs), tuple(self._inputs.values()))
@@ -238,8 +227,11 @@ class ComponentSlave(Fmi2Slave):
             real = node.find("Real")
             if real is not None and real.get("start") is not None:
                 real.set("start", repr(float(var.getter())))   # round-trip exact, not 16 digits
-        # doStep(t, k h) equals k steps of h with the inputs held (internal fixed step or sample
-        # loop): a master may merge steps nobody observes (orchestration/master.py, "coalesce")
+        add_units(root, {**{s.name: s.unit for s in PARAMETERS[self.kind]}, **{n: u for n, (u, _) in
+                                                                                self._cls.signals.items()}})
+        # doStep(t, k h) equals k steps of h with the inputs held, for h a whole number of internal
+        # steps (plant) or any h (sampled blocks): a master may merge steps nobody observes
+        # (orchestration/master.py, "coalesce")
         vendor = Element("VendorAnnotations")
         SubElement(SubElement(vendor, "Tool", name="triwheel"), "StepInvariant")
         root.insert(list(root).index(root.find("ModelVariables")), vendor)

@@ -16,8 +16,9 @@ rng = np.random.default_rng(20261214)
 STATES = [(rng.uniform(-math.pi, math.pi), rng.uniform(-10, 10), rng.uniform(-3, 3)) for _ in range(200)]
 
 
-def test_derived_inertias_match_errata():
-    # ERRATA.md: with b = 0.5 m the exact Theta is [1.00195, 2.34, 0.27, 0.09]; 1e-5 covers its 6 digits.
+def test_derived_inertias_match_the_papers_theta_true():
+    # the paper's Theta_true = [1, 2.3, 0.3, 0.09] is rounded; with b = 0.5 m the exact Theta is
+    # [1.00195, 2.34, 0.27, 0.09] (eq. 31 by hand); 1e-5 covers its 6 digits.
     assert ROBOT.Theta == pytest.approx((1.00195, 2.34, 0.27, 0.09), abs=1e-5)
 
 
@@ -74,15 +75,20 @@ def test_energy_conserved_without_torque_and_drift_shrinks_with_rk4_order():
     assert 12.0 < ratio < 64.0
 
 
-def test_plant_time_is_integer_steps_and_rejects_off_grid_steps():
+def test_plant_time_is_integer_steps_and_rejects_steps_it_cannot_serve():
     plant = Plant(internal_step=1e-3)
     for n in range(1000):
         plant.do_step(n * 1e-3, 1e-3)
     assert plant.clock.n == 1000 and plant.clock.time == 1.0
-    with pytest.raises(ValueError, match="not a positive integer multiple"):
-        plant.do_step(1.0, 1.5e-3)
-    with pytest.raises(ValueError, match="block is at t = 1.0"):
+    plant.do_step(1.0, 1.5e-3)                         # off the 1 ms grid: two substeps of 0.75 ms
+    assert plant.clock.time == 1.0 + 1.5e-3 and plant.clock.between is not None
+    plant.do_step(1.0015, 0.5e-3)                      # back on the grid (within TIME_TOLERANCE)
+    assert plant.clock.between is None and plant.clock.n == 1002
+    with pytest.raises(ValueError, match="block is at t = 1.002"):
         plant.do_step(2.0, 1e-3)
+    for h in (0.0, -1e-3, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match=rf"step size {h!r} s is not allowed: a step must be finite and > 0 s"):
+            plant.do_step(1.002, h)
 
 
 def test_plant_rejects_non_finite_torque():

@@ -24,8 +24,8 @@ def test_start_heading_is_clamped_to_45_degrees():
 
 
 def test_unclamped_start_is_the_plain_spline_heading():
-    free = Planner(PlannerParameters(start_heading_deg=None))
-    assert math.degrees(free.reference(0.0).theta_d) == pytest.approx(79.85, abs=0.05)  # ERRATA.md: about 80 deg
+    free = Planner(PlannerParameters(clamp_start_heading=False))
+    assert math.degrees(free.reference(0.0).theta_d) == pytest.approx(79.85, abs=0.05)  # the plain spline starts at about 80 deg
 
 
 @pytest.mark.parametrize("t", np.linspace(0.3, 44.7, 23))
