@@ -227,9 +227,33 @@ def _sub(parent, tag, **attrib):
     return ET.SubElement(parent, _q(tag), {k: v for k, v in attrib.items() if v is not None})
 
 
+#: The SI base units of an ``ssc:BaseUnit``, as FMI 2.0's ``BaseUnit`` has them too.
+BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+def parameter_set_xml(parameters: dict, name: str = "parameters") -> ET.Element:
+    """An ``ssv:ParameterSet`` of {parameter: value}, each typed by its Python value."""
+    pset = ET.Element(_q("ssv:ParameterSet"), {"version": "1.0", "name": name})
+    params = _sub(pset, "ssv:Parameters")
+    for pname, value in parameters.items():
+        _sub(_sub(params, "ssv:Parameter", name=pname), f"ssv:{type_of(value)}", value=to_text(value))
+    return pset
+
+
+def parameter_file(parameters: dict, name: str = "parameters") -> bytes:
+    """An ``.ssv`` file holding one parameter set."""
+    root = parameter_set_xml(parameters, name)
+    root.set("xmlns:ssc", NS["ssc"])
+    ET.indent(root, space="  ")
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n").encode()
+
+
 def system_to_xml(system: System, connectors: dict, sources: dict | None = None,
-                  parameter_set_name: str = "parameters") -> bytes:
-    """SSD bytes for ``system``; ``connectors`` gives {component: {name: (kind, type)}} to declare."""
+                  parameter_set_name: str = "parameters", units: dict | None = None,
+                  parameter_files: dict | None = None) -> bytes:
+    """SSD bytes for ``system``; ``connectors`` gives {component: {name: (kind, type[, unit])}} to
+    declare; ``units`` {unit name: {base unit: exponent, "factor": f, "offset": o}} the units they
+    use; ``parameter_files`` {component: .ssv path in the archive}: bind those instead of inline sets."""
     root = ET.Element(_q("ssd:SystemStructureDescription"), {"version": "1.0", "name": system.name})
     sysel = _sub(root, "ssd:System", name=system.name)
     elements = _sub(sysel, "ssd:Elements")
@@ -237,20 +261,26 @@ def system_to_xml(system: System, connectors: dict, sources: dict | None = None,
         comp = _sub(elements, "ssd:Component", name=c.name, source=(sources or {}).get(c.name, c.source),
                     type="application/x-fmu-sharedlibrary")
         conns = _sub(comp, "ssd:Connectors")
-        for cname, (kind, ctype) in connectors.get(c.name, {}).items():
-            _sub(_sub(conns, "ssd:Connector", name=cname, kind=kind), f"ssc:{ctype}")
-        if c.parameters:
-            pset = _sub(_sub(_sub(_sub(comp, "ssd:ParameterBindings"), "ssd:ParameterBinding"),
-                             "ssd:ParameterValues"), "ssv:ParameterSet", version="1.0", name=parameter_set_name)
-            params = _sub(pset, "ssv:Parameters")
-            for pname, value in c.parameters.items():
-                _sub(_sub(params, "ssv:Parameter", name=pname), f"ssv:{type_of(value)}", value=to_text(value))
+        for cname, (kind, ctype, *unit) in connectors.get(c.name, {}).items():
+            unit = unit[0] if unit and unit[0] and ctype == "Real" and unit[0] in (units or {}) else None
+            _sub(_sub(conns, "ssd:Connector", name=cname, kind=kind), f"ssc:{ctype}", unit=unit)
+        if c.parameters and c.name in (parameter_files or {}):
+            _sub(_sub(comp, "ssd:ParameterBindings"), "ssd:ParameterBinding", source=parameter_files[c.name])
+        elif c.parameters:
+            values = _sub(_sub(_sub(comp, "ssd:ParameterBindings"), "ssd:ParameterBinding"), "ssd:ParameterValues")
+            values.append(parameter_set_xml(c.parameters, parameter_set_name))
         ann = _sub(_sub(comp, "ssd:Annotations"), "ssc:Annotation", type=OSP_ANNOTATION)
         _sub(ann, "osp:StepSizeHint", value=repr(c.step_size))
     links = _sub(sysel, "ssd:Connections")
     for conn in system.connections:
         _sub(links, "ssd:Connection", startElement=conn.start_component, startConnector=conn.start_variable,
              endElement=conn.end_component, endConnector=conn.end_variable)
+    if units:
+        declared = _sub(root, "ssd:Units")
+        for name, base in sorted(units.items()):
+            attrs = {k: to_text(v) for k, v in base.items() if v not in (0, None) and (k in BASE_UNITS or
+                     (k == "factor" and v != 1) or k == "offset")}
+            _sub(_sub(declared, "ssc:Unit", name=name), "ssc:BaseUnit", **attrs)
     exp = _sub(root, "ssd:DefaultExperiment", startTime=repr(system.start_time),
                stopTime=None if system.stop_time is None else repr(system.stop_time))
     ann = _sub(_sub(exp, "ssd:Annotations"), "ssc:Annotation", type=OSP_ANNOTATION)
@@ -281,13 +311,19 @@ def write_ssd(system: System, path, connectors=None, sources=None) -> Path:
     return path
 
 
-def write_ssp(system: System, path, fmus: dict, connectors=None) -> Path:
-    """Write a zipped .ssp with the SSD and the FMUs ({component: fmu path}) under resources/."""
+def write_ssp(system: System, path, fmus: dict, connectors=None, units=None, parameter_files=False) -> Path:
+    """Write a zipped .ssp with the SSD and the FMUs ({component: fmu path}) under resources/;
+    ``parameter_files``: each component's parameters as ``resources/<component>.ssv``, not inline."""
     path = Path(path)
     sources = {name: f"resources/{Path(p).name}" for name, p in fmus.items()}
-    xml = system_to_xml(system, connectors or connected_connectors(system), sources)
+    files = {c.name: f"resources/{c.name}.ssv" for c in system.components if c.parameters} if parameter_files else {}
+    xml = system_to_xml(system, connectors or connected_connectors(system), sources, units=units,
+                        parameter_files=files)
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
         zf.writestr(SSD_NAME, xml)
+        for c in system.components:
+            if c.name in files:
+                zf.writestr(files[c.name], parameter_file(c.parameters))
         for p in sorted(set(map(str, fmus.values()))):
             zf.write(p, f"resources/{Path(p).name}")
     return path

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...components.configure import BUILDERS
+from ...components.configure import BUILDERS, parameters
 from ...fmus.build import DEFAULT_FMU_DIR, ensure_built
 from ..core.ssp import read_system
 from .errors import BadUsageError
@@ -79,6 +79,28 @@ def coupling_delays(engine: str, own: dict, exported: dict, base: float) -> dict
     else:
         steps = exported
     return {"torque": steps.get(CONTROLLER), "reference": steps.get(COMPENSATOR)}
+
+
+def steering_time_constant(system) -> float:
+    """I_m / K_s2 of the system [s]: the time constant of the steering loop the torque closes
+    (I_m of the true plant, K_s2 of the controller)."""
+    params = {c.kind: c.parameters for c in system.components}
+    plant = parameters(PLANT, dict(params.get(PLANT, {})))
+    controller = parameters(CONTROLLER, dict(params.get(CONTROLLER, {})))
+    return plant.robot.I_m / controller.K_s[1]
+
+
+def explanation(delay: dict, tau_steer: float) -> str:
+    """What the coupling's delays predict for the loop."""
+    torque, reference = delay.get("torque"), delay.get("reference")
+    if torque is None:
+        return ""
+    if torque == 0.0 and reference == 0.0:
+        return "no added delay: the paper's sampled-data loop"
+    verdict = ("longer than" if torque > tau_steer else "shorter than")
+    outcome = "the steering loop is unstable" if torque > tau_steer else "stable"
+    return (f"torque {torque * 1e3:.3g} ms late, {verdict} the steering time constant I_m/K_s2 = "
+            f"{tau_steer * 1e3:.3g} ms: {outcome}; reference {reference * 1e3:.3g} ms late")
 
 
 def load_csv(path: Path) -> dict:
@@ -142,6 +164,7 @@ def compare(system, out_dir: Path, fmu_dir, engines=ENGINES, t_end=None, log=pri
     bundle = export_bundle(system, out_dir / "bundle", fmu_dir)
     exported, _ = read_system(bundle.ssp)
     rows, series = [], {}
+    tau_steer = steering_time_constant(system)
     for engine in engines:
         why = why_unavailable(engine)
         row = {"engine": engine}
@@ -156,7 +179,11 @@ def compare(system, out_dir: Path, fmu_dir, engines=ENGINES, t_end=None, log=pri
             row.update(_run_triwheel(system, engine, run_out, t_end, fmu_dir))
         else:
             row.update(_run_bundle(bundle, engine, run_out, t_end))
+            if "steps" not in row and row.get("t_reached_s") is not None:    # one step per communication step
+                span = row["t_reached_s"] - system.start_time
+                row["steps"] = {n: round(span / row.get("step_s", h)) for n, h in _steps(exported).items()}
         row["delay_s"] = coupling_delays(engine, _steps(system), _steps(exported), system.base_step)
+        row["explanation"] = explanation(row["delay_s"], tau_steer)
         csv = run_out / "results.csv"
         if csv.is_file() and csv.stat().st_size:
             data = load_csv(csv)
@@ -178,18 +205,22 @@ def _fmt(v, scale=1.0, digits=3):
     return "-" if v is None else f"{v * scale:.{digits}g}"
 
 
+def _initials(name: str) -> str:
+    return "".join(ch for ch in name if ch.isupper()) or name
+
+
 def table(rows) -> str:
     """The comparison as a Markdown table."""
-    lines = ["| engine | status | final [cm] | RMS 2nd half [cm] | settle [s] | wall [s] | torque / reference delay [ms] |",
-             "| --- | --- | --- | --- | --- | --- | --- |"]
+    lines = ["| engine | status | final [cm] | RMS 2nd half [cm] | settle [s] | wall [s] | steps per FMU | "
+             "what the coupling predicts |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
-        d = r.get("delay_s") or {}
-        delay = f"{_fmt(d.get('torque'), 1e3)} / {_fmt(d.get('reference'), 1e3)}" if d else "-"
+        steps = ", ".join(f"{_initials(n)} {v}" for n, v in (r.get("steps") or {}).items()) or "-"
         why = " ".join(str(r.get("error") or "").split())
         status = r["status"] if r["status"] == "ok" else f"{r['status']}: {why}"[:90]
         lines.append(f"| {r['engine']} | {status} | {_fmt(r.get('position_error_final_m'), 100)} | "
                      f"{_fmt(r.get('position_error_rms_m'), 100)} | {_fmt(r.get('settle_time_s'))} | "
-                     f"{_fmt(r.get('wall_time_s'))} | {delay} |")
+                     f"{_fmt(r.get('wall_time_s'))} | {steps} | {r.get('explanation', '')} |")
     return "\n".join(lines)
 
 

@@ -33,7 +33,7 @@ from ...fmus.build import ensure_built
 from ..core.errors import BadSystemError
 from ..core.fmu_slave import describe, parameter_types, resolve_fmu
 from ..core.osp import OSP_NAME, osp_system_structure
-from ..core.ssp import connected_connectors, read_system, write_ssp
+from ..core.ssp import BASE_UNITS, connected_connectors, read_system, write_ssp
 from ..core.system import System
 from ..core.values import coerce, parse_assignments
 from .errors import BadUsageError
@@ -61,17 +61,30 @@ class Bundle:
     system: System      # the exported system (parameters cast to the FMUs' types)
 
 
-def _fmu_facts(system: System, fmu_dir):
-    """{component: FMU path}, {component: {variable: (causality, type)}} and {component: whether
-    it takes any communication step} from the model descriptions."""
-    paths, variables, any_step = {}, {}, {}
+@dataclass(frozen=True)
+class _Facts:
+    """What the export reads from the model descriptions of a system's FMUs."""
+
+    paths: dict           # component -> FMU path
+    variables: dict       # component -> {variable: (causality, type)}
+    units: dict           # component -> {variable: unit name}
+    definitions: dict     # unit name -> {base unit: exponent, "factor": f, "offset": o}
+    any_step: dict        # component -> the FMU takes any communication step
+
+
+def _fmu_facts(system: System, fmu_dir) -> _Facts:
+    paths, variables, units, definitions, any_step = {}, {}, {}, {}, {}
     for c in system.components:
         path = resolve_fmu(c, system, fmu_dir)
         md = describe(path)
         paths[c.name] = path
         variables[c.name] = {v.name: (v.causality, v.type) for v in md.modelVariables}
+        units[c.name] = {v.name: v.unit for v in md.modelVariables if v.unit}
+        for u in md.unitDefinitions:
+            b = u.baseUnit
+            definitions[u.name] = {k: getattr(b, k) for k in (*BASE_UNITS, "factor", "offset")} if b else {}
         any_step[c.name] = bool(md.coSimulation.canHandleVariableCommunicationStepSize)
-    return paths, variables, any_step
+    return _Facts(paths, variables, units, definitions, any_step)
 
 
 def at_base_step(system: System, any_step: dict) -> System:
@@ -147,17 +160,20 @@ def _readme(system: System, ssp_name: str, fmus: dict) -> str:
 
 
 def export_bundle(system: System, out_dir=DEFAULT_OUT, fmu_dir=None, connectors: dict | None = None,
-                  exact_rates: bool = False) -> Bundle:
+                  exact_rates: bool = False, parameter_files: bool = False) -> Bundle:
     """Write the portable bundle of ``system`` (its FMUs found as ``triwheel run`` finds them) to ``out_dir``.
 
     By default every FMU that takes any step communicates at the base step (:func:`at_base_step`);
-    ``exact_rates`` keeps each at its own step size."""
+    ``exact_rates`` keeps each at its own step size. ``parameter_files``: the parameter bindings as
+    one ``.ssv`` file per component in the archive instead of inline parameter sets."""
     out_dir = Path(out_dir)
-    paths, variables, any_step = _fmu_facts(system, fmu_dir)
+    facts = _fmu_facts(system, fmu_dir)
+    paths, variables = facts.paths, facts.variables
     system = _typed_system(system, variables)
     if not exact_rates:
-        system = at_base_step(system, any_step)
-    decl = _connectors(system, variables, connectors)
+        system = at_base_step(system, facts.any_step)
+    decl = {comp: {name: (*kt, facts.units[comp].get(name)) for name, kt in d.items()}
+            for comp, d in _connectors(system, variables, connectors).items()}
     names = {}
     for comp, path in paths.items():
         other = names.setdefault(path.name, path)
@@ -178,7 +194,8 @@ def export_bundle(system: System, out_dir=DEFAULT_OUT, fmu_dir=None, connectors:
     if len(stamps) == 1 and next(iter(stamps)).is_file():
         # triwheel run --fmu-dir fmus then uses these FMUs as they are while the sources match
         shutil.copyfile(next(iter(stamps)), out_dir / "fmus" / "build-stamp.json")
-    ssp = write_ssp(system, out_dir / f"{system.name}.ssp", fmus, decl)
+    ssp = write_ssp(system, out_dir / f"{system.name}.ssp", fmus, decl, units=facts.definitions,
+                    parameter_files=parameter_files)
     osp = out_dir / OSP_NAME
     osp.write_bytes(osp_system_structure(system, {c: f"fmus/{p.name}" for c, p in fmus.items()}, variables))
     runner = out_dir / RUNNER
@@ -203,6 +220,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--exact-rates", action="store_true",
                         help="each FMU communicates at its own step size (default: at the base step, sampling "
                              "at its own period; docs/portability.md says what exact rates cost)")
+    parser.add_argument("--parameter-files", action="store_true",
+                        help="write each component's parameter bindings as an .ssv file in the .ssp "
+                             "(default: inline parameter sets)")
     parser.add_argument("--fmu-dir", type=Path,
                         help="where the FMUs are (built there if missing or out of date; default: the bundle's "
                              "own fmus/ folder)")
@@ -213,7 +233,8 @@ def run(args) -> int:
     fmu_dir = ensure_built(args.fmu_dir or Path(args.out) / "fmus",
                            log=lambda text: print(f"triwheel: {text}", file=sys.stderr))
     system = system.with_parameters(overrides_from(args.set, system, fmu_dir))
-    bundle = export_bundle(system, args.out, fmu_dir, connectors, exact_rates=args.exact_rates)
+    bundle = export_bundle(system, args.out, fmu_dir, connectors, exact_rates=args.exact_rates,
+                           parameter_files=args.parameter_files)
     print(f"bundle {bundle.out_dir}:")
     for label, path in (("SSP", bundle.ssp), ("libcosim", bundle.osp), ("runner", bundle.runner),
                         ("README", bundle.readme)):

@@ -19,7 +19,7 @@ KINDS = tuple(BUILDERS)
 
 def parameter_types(kind: str) -> dict:
     """{parameter: type name ('Real', 'Integer', 'Boolean', 'String')} of a kind; {} if unknown."""
-    return {s.name: (s.type if isinstance(s.type, str) else type_name(s.type)) for s in PARAMETERS.get(kind, ())}
+    return {s.name: type_name(s.type) for s in PARAMETERS.get(kind, ())}
 
 
 def check_parameters(system) -> None:

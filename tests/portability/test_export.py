@@ -5,12 +5,16 @@ import zipfile
 from xml.etree import ElementTree as ET
 
 import pytest
+from fmpy.ssp.ssd import read_ssd
 
 from triwheel.orchestration import section_v_system
-from triwheel.orchestration.study.cli import main
 from triwheel.orchestration.core.osp import OSP_NS
-from triwheel.orchestration.study.export import export_bundle
 from triwheel.orchestration.core.ssp import NS, read_system
+from triwheel.orchestration.study.cli import main
+from triwheel.orchestration.study.export import export_bundle
+
+from ..system_packages import require
+from .conftest import run_engine
 
 pytestmark = pytest.mark.fmu
 
@@ -83,3 +87,33 @@ def test_export_rejects_an_unknown_parameter_binding(fmu_dir, tmp_path):
     system = section_v_system().with_parameters({"Plant": {"no_such": 1.0}})
     with pytest.raises(BadSystemError, match="Plant: its FMU has no parameter 'no_such'"):
         export_bundle(system, tmp_path, fmu_dir)
+
+
+def test_the_ssd_declares_units_and_validates_against_the_ssp_schema(fmu_dir, tmp_path):
+    bundle = export_bundle(section_v_system(), tmp_path, fmu_dir)
+    ssd = read_ssd(str(bundle.ssp), validate=True)           # fmpy checks it against the SSP 1.0 XSD
+    units = {u.name: u for u in ssd.units}
+    assert units["N.m"].kg == 1 and units["N.m"].m == 2 and units["N.m"].s == -2
+    with zipfile.ZipFile(bundle.ssp) as zf:
+        text = zf.read("SystemStructure.ssd").decode()
+    assert re.search(r'<ssd:Connector name="tau1" kind="output">\s*<ssc:Real unit="N.m"', text)
+
+
+@pytest.mark.parametrize("engine", ["libcosim", "ecos"])
+def test_parameters_in_ssv_files_act_as_the_inline_ones(fmu_dir, tmp_path, engine):
+    if engine == "ecos":
+        require("libtbb12")
+    system = section_v_system().with_parameters({"DynamicController": {"K_s2": 5.0}})
+    csv = {}
+    for files in (False, True):
+        bundle = export_bundle(system, tmp_path / f"files-{files}", fmu_dir, parameter_files=files)
+        proc, summary = run_engine(bundle, engine, tmp_path / f"run-{files}", "--t-end", "1")
+        assert proc.returncode == 0 and summary["status"] == "ok", proc.stderr[-1000:]
+        csv[files] = (tmp_path / f"run-{files}" / "results.csv").read_bytes()
+    with zipfile.ZipFile(bundle.ssp) as zf:
+        assert "resources/DynamicController.ssv" in zf.namelist()
+    assert csv[True] == csv[False]
+    # and the binding acts: with the paper's K_s2 the same second differs
+    paper = export_bundle(section_v_system(), tmp_path / "paper", fmu_dir)
+    run_engine(paper, engine, tmp_path / "run-paper", "--t-end", "1")
+    assert (tmp_path / "run-paper" / "results.csv").read_bytes() != csv[True]

@@ -60,11 +60,17 @@ def read_ssp(path: Path) -> dict:
             comps.append({"name": el.get("name"), "step": float(hint.get("value")) if hint is not None else None,
                           "outputs": [v.get("name") for v in md.iter("ScalarVariable")
                                       if v.get("causality") == "output" and v.find("Real") is not None]})
+        # parameter sets inline, and in the .ssv files the bindings name
+        sets = {p.get("name") for p in root.iter(f"{{{NS['ssv']}}}ParameterSet") if p.get("name")}
+        for binding in root.iter(f"{{{NS['ssd']}}}ParameterBinding"):
+            if binding.get("source"):
+                name = ET.fromstring(zf.read(binding.get("source"))).get("name")
+                sets.update([name] if name else [])
+    sets = sorted(sets)
     exp = root.find("ssd:DefaultExperiment", NS)
     algo = root.find("ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation/osp:Algorithm/osp:FixedStepAlgorithm", NS)
     if algo is None:
         raise BadInput(f"{path}: no base step (osp:FixedStepAlgorithm baseStepSize); libcosim crashes without it")
-    sets = sorted({p.get("name") for p in root.iter(f"{{{NS['ssv']}}}ParameterSet") if p.get("name")})
     return {"name": root.get("name"), "start": float(exp.get("startTime", "0")) if exp is not None else 0.0,
             "stop": float(exp.get("stopTime")) if exp is not None and exp.get("stopTime") else None,
             "base_step": float(algo.get("baseStepSize")), "components": comps, "parameter_sets": sets}
