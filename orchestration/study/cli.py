@@ -1,4 +1,4 @@
-"""The ``triwheel`` command line: run, build, info, validate, export, host-env, sweep, bench.
+"""The ``triwheel`` command line: run, build, info, validate, export, host-env, sweep, bench, report.
 
 Exit codes: 0 ok, 1 a simulation (or a run of a sweep or bench) failed, with the results up
 to the failure written; 2 bad usage or bad input; 130 interrupted. User errors print one
@@ -20,7 +20,7 @@ from ..core.fmu_slave import parameter_types as fmu_parameter_types
 from ..core.ssp import read_system
 from ..core.validate import validate_system
 from ..core.values import parse_assignments
-from . import bench, export, hostenv, sweep
+from . import bench, export, hostenv, report, sweep
 from .errors import BadUsageError
 from .models import defaults, parameter_types
 from .run import DEFAULT_RECORD_INTERVAL, run_system
@@ -69,7 +69,7 @@ def _build_parser():
 
 
 #: Subcommands defined in their own modules: each has HELP, add_arguments(parser) and run(args) -> exit code.
-COMMANDS = {"export": export, "host-env": hostenv, "sweep": sweep, "bench": bench}
+COMMANDS = {"export": export, "host-env": hostenv, "sweep": sweep, "bench": bench, "report": report}
 
 
 def _overrides(args, system, types):

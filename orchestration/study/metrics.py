@@ -14,7 +14,8 @@ def wrap(angle):
 
 
 def tracking_errors(data: dict, roles: dict) -> dict:
-    """Errors at the rows where the desired values are fresh (the compensator's sample instants).
+    """Errors desired minus actual, the sign of eq. (35) (x_rd - x_r, y_rd - y_r, theta_d - theta,
+    phi_d - phi), at the rows where the desired values are fresh (the compensator's sample instants).
 
     The desired posture is computed by the 10 Hz compensator and held; comparing it
     with the plant between samples would mix instants, so only rows whose time equals
@@ -24,9 +25,9 @@ def tracking_errors(data: dict, roles: dict) -> dict:
     fresh = np.abs(t - data[roles["t_sample"]]) <= SAMPLE_TIME_TOLERANCE
     t = t[fresh]
     col = {k: data[roles[k]][fresh] for k in ("x", "y", "theta", "phi", "x_d", "y_d", "theta_d", "phi_d")}
-    return {"time": t, "x": col["x"] - col["x_d"], "y": col["y"] - col["y_d"],
-            "position": np.hypot(col["x"] - col["x_d"], col["y"] - col["y_d"]),
-            "theta": wrap(col["theta"] - col["theta_d"]), "phi": wrap(col["phi"] - col["phi_d"])}
+    return {"time": t, "x": col["x_d"] - col["x"], "y": col["y_d"] - col["y"],           # (35)
+            "position": np.hypot(col["x_d"] - col["x"], col["y_d"] - col["y"]),
+            "theta": wrap(col["theta_d"] - col["theta"]), "phi": wrap(col["phi_d"] - col["phi"])}
 
 
 def _rms(x):

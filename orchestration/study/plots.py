@@ -10,6 +10,19 @@ import numpy as np  # noqa: E402
 
 from .metrics import tracking_errors  # noqa: E402
 
+#: Axis labels of Fig. 7: desired minus actual, the sign of eq. (35).
+ERROR_LABELS = {"x": "x_rd - x_r [m]", "y": "y_rd - y_r [m]", "theta": "theta_d - theta [deg]",
+                "phi": "phi_d - phi [deg]"}
+
+
+def noise_text(compensator_params: dict | None) -> str:
+    """'noise 10 cm / 5 deg, seed 3' or 'no noise', from the compensator's parameter values."""
+    p = compensator_params or {}
+    if not p.get("noise"):
+        return "no noise"
+    return (f"noise {100 * p.get('sigma_position', 0.0):.3g} cm / {np.degrees(p.get('sigma_heading', 0.0)):.3g} deg, "
+            f"seed {p.get('seed')}")
+
 
 def trajectory_figure(data: dict, roles: dict, waypoints, path: Path, title: str = "") -> None:
     """Fig. 6: desired spline, robot path, waypoints and start."""
@@ -26,25 +39,28 @@ def trajectory_figure(data: dict, roles: dict, waypoints, path: Path, title: str
     ax.set_aspect("equal")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
-    ax.set_title(title or "Fig. 6: B-spline tracking trajectory")
+    ax.set_title(title or "Fig. 6: B-spline tracking trajectory", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
 
 def error_figure(data: dict, roles: dict, path: Path, title: str = "") -> None:
-    """Fig. 7: errors of x_r, y_r, theta and phi against time."""
+    """Fig. 7: errors of x_r, y_r, theta and phi against time, desired minus actual (eq. 35), and
+    |position error| on a log scale (a linear axis cannot show the errors going to zero)."""
     err = tracking_errors(data, roles)
-    fig, axes = plt.subplots(4, 1, figsize=(7.0, 8.0), sharex=True)
-    rows = (("x", "x_r error [m]", 1.0), ("y", "y_r error [m]", 1.0),
-            ("theta", "theta error [deg]", 180 / np.pi), ("phi", "phi error [deg]", 180 / np.pi))
-    for ax, (key, label, scale) in zip(axes, rows):
+    fig, axes = plt.subplots(5, 1, figsize=(7.0, 9.5), sharex=True)
+    rows = (("x", 1.0), ("y", 1.0), ("theta", 180 / np.pi), ("phi", 180 / np.pi))
+    for ax, (key, scale) in zip(axes, rows):
         ax.plot(err["time"], err[key] * scale, lw=1.2)
         ax.axhline(0.0, color="k", lw=0.6)
-        ax.set_ylabel(label)
+        ax.set_ylabel(ERROR_LABELS[key])
         ax.grid(True, alpha=0.3)
+    axes[4].semilogy(err["time"], np.maximum(err["position"], 1e-6), lw=1.2, color="tab:red")
+    axes[4].set_ylabel("|position error| [m]")
+    axes[4].grid(True, which="both", alpha=0.3)
     axes[-1].set_xlabel("time [s]")
-    axes[0].set_title(title or "Fig. 7: tracking errors of the system variables")
+    axes[0].set_title(title or "Fig. 7: tracking errors of the system variables", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

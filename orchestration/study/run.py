@@ -21,8 +21,8 @@ from ..core.timegrid import whole_steps
 from .errors import BadUsageError
 from .metrics import summarize
 from .models import KINDS, check_parameters, defaults, in_process_slave
-from .plots import error_figure, trajectory_figure
-from .scenario import ROLES, WAYPOINTS_COMPONENT
+from .plots import error_figure, noise_text, trajectory_figure
+from .scenario import COMPENSATOR, ROLES, WAYPOINTS_COMPONENT
 
 #: Default recording interval [s]: the controller's rate, fine enough for Fig. 6 and 7.
 DEFAULT_RECORD_INTERVAL = 0.01
@@ -183,8 +183,11 @@ def _figures(recorder, params, out_dir) -> None:
     if not all(c in recorder.columns for c in (ROLES["x"], ROLES["x_d"], ROLES["t_sample"])):
         return
     data = recorder.data()
-    trajectory_figure(data, ROLES, _waypoints(params), out_dir / "fig6_trajectory.png")
-    error_figure(data, ROLES, out_dir / "fig7_errors.png")
+    noise = noise_text(params.get(COMPENSATOR))
+    trajectory_figure(data, ROLES, _waypoints(params), out_dir / "fig6_trajectory.png",
+                      f"Fig. 6: B-spline tracking trajectory ({noise})")
+    error_figure(data, ROLES, out_dir / "fig7_errors.png",
+                 f"Fig. 7: tracking errors, desired - actual (eq. 35)\n{noise}")
 
 
 def _waypoints(params):

@@ -98,34 +98,69 @@ def materialize(bundle: dict) -> Path:
 
 
 def execute_run(task: dict, bundle: dict) -> dict:
-    """One co-simulation on a worker: {"index", "summary", "files", "worker"}.
+    """One co-simulation on a worker: {"index", "summary", "files", "worker"}, and "series" if asked.
+
+    Optional task keys: ``attachments``, a list of (component, parameter, file name, text): each
+    text is written into the run's folder on the worker and the parameter set to that file (a
+    rule file travels this way, no shared filesystem needed); ``series``, a list of result
+    columns: the run then writes results.csv and sends those columns back as float arrays
+    ({column: array}, one value per recorded row: choose ``record_interval`` to decimate).
 
     Any failure, including one before the first step (a parameter the FMU refuses), is a
     summary with status "failed" and the error: a failed run is a row, not a crashed sweep.
     """
+    series = None
     with _RUN_LOCK:
         fmu_dir = materialize(bundle)
         from dataclasses import replace
         system = task["system"]     # sources are bare file names: point them into this worker's folder
-        task = {**task, "system": replace(system, components=tuple(
-            replace(c, source=str(fmu_dir / Path(c.source).name)) for c in system.components))}
+        system = replace(system, components=tuple(
+            replace(c, source=str(fmu_dir / Path(c.source).name)) for c in system.components))
         tmp = Path(tempfile.mkdtemp(prefix=f"triwheel-run{task['index']}-", dir=scratch_dir()))
         try:
             try:
-                # no Fig. 6 and 7 and no results.csv: the run folder is temporary (KEPT_FILES come
-                # back), drawing costs ~1.2 s a run and the CSV's text as much as a third of the run
+                overrides = {}
+                for comp, param, name, text in task.get("attachments", ()):
+                    (tmp / name).write_text(text)
+                    overrides.setdefault(comp, {})[param] = str(tmp / name)
+                task = {**task, "system": system.with_parameters(overrides) if overrides else system}
+                # no Fig. 6 and 7 and no results.csv unless a series is asked for: the run folder is
+                # temporary (KEPT_FILES come back), drawing costs ~1.2 s a run and the CSV's text as
+                # much as a third of the run
                 summary = run_system(task["system"], tmp, t_end=task["t_end"], coupling=task["coupling"],
                                      fmu_dir=fmu_dir, record_interval=task["record_interval"],
-                                     progress=False, figures=False, results_csv=False).summary
+                                     progress=False, figures=False,
+                                     results_csv=bool(task.get("series"))).summary
             except TriwheelError as exc:
                 summary = {"status": "failed", "error": str(exc)}
             except Exception as exc:            # noqa: BLE001 - any failure of one run is that run's row
                 summary = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+            if task.get("series") and (tmp / "results.csv").is_file():
+                try:
+                    series = read_columns(tmp / "results.csv", task["series"])
+                except (OSError, ValueError, TriwheelError) as exc:     # the run's row stays; no series
+                    summary["series_error"] = f"{type(exc).__name__}: {exc}"
             files = {n: (tmp / n).read_text() for n in KEPT_FILES if (tmp / n).is_file()}
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
-    return {"index": task["index"], "summary": summary, "files": files,
-            "worker": f"{os.uname().nodename}:{os.getpid()}"}
+    result = {"index": task["index"], "summary": summary, "files": files,
+              "worker": f"{os.uname().nodename}:{os.getpid()}"}
+    if series is not None:
+        result["series"] = series
+    return result
+
+
+def read_columns(csv_path, columns) -> dict:
+    """{column: float array} of ``columns`` of a results.csv (floats read back bit for bit)."""
+    import numpy as np
+    with open(csv_path) as f:
+        header = f.readline().rstrip("\n").split(",")
+    missing = [c for c in columns if c not in header]
+    if missing:
+        raise BadUsageError(f"{csv_path}: no column {missing[0]!r}")
+    index = [header.index(c) for c in columns]
+    table = np.loadtxt(csv_path, delimiter=",", skiprows=1, usecols=index, ndmin=2)
+    return {c: table[:, j].copy() for j, c in enumerate(columns)}
 
 
 def make_tasks(spec, base, points) -> list:

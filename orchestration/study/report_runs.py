@@ -1,0 +1,69 @@
+"""Run the report's plan on the sweep engine: the FMUs on a Dask cluster, one task per run.
+
+The same machinery as ``triwheel sweep`` (``sweep.py``): the FMUs built once and shipped to
+the workers as bytes, ``execute_run`` on each worker, a LocalCluster unless ``scheduler``
+names one. Ablation rule files travel with their tasks as text (``attachments``), and each
+run sends back the columns its plan entry asks for (``series``).
+"""
+
+import time
+from argparse import Namespace
+
+from .report_plan import PlannedRun
+from .scenario import COMPENSATOR
+from .sweep import _Progress, _check_workers, _connect, _note, execute_run, fmu_bundle
+from .sweep_spec import build_system
+
+
+def make_task(index: int, run: PlannedRun, base, t_end: float, rule_texts: dict) -> dict:
+    """The task of one planned run (what ``execute_run`` takes)."""
+    task = {"index": index, "system": build_system(base, run.settings, t_end), "t_end": t_end,
+            "coupling": "sampled", "record_interval": run.record_interval, "series": list(run.series)}
+    if run.rule is not None:
+        task["attachments"] = [(COMPENSATOR, "rule_file", f"rules_{run.rule}.toml", rule_texts[run.rule])]
+    return task
+
+
+def execute_plan(plan, system, t_end, rule_texts, *, fmu_dir, scheduler=None, workers=None,
+                 progress=True) -> dict:
+    """{run key: {"summary", "series"}} of every planned run, and the cluster's size and wall time
+    under the key None."""
+    from ...fmus.build import ensure_built
+    fmu_dir = ensure_built(fmu_dir, log=_note if progress else None)
+    bundle, base = fmu_bundle(system, fmu_dir)
+    tasks = [make_task(i, run, base, t_end, rule_texts) for i, run in enumerate(plan)]
+    t0 = time.perf_counter()
+    client, cluster, n_workers = _connect(Namespace(scheduler=scheduler, workers=workers), len(tasks))
+    results, bar, pending = {}, None, {}
+    try:
+        _check_workers(client)
+        from dask.distributed import as_completed
+        [shared] = client.scatter([bundle], broadcast=True, hash=False)
+        for task in tasks:
+            # in plan order: the stability grid (short diverging runs) comes last
+            future = client.submit(execute_run, task, shared, key=f"triwheel-report-{id(tasks)}-{task['index']}",
+                                   priority=-task["index"], pure=False)
+            pending[future.key] = (future, task["index"])
+        bar = _Progress(len(tasks), 0, 0, progress)
+        for future in as_completed([f for f, _ in pending.values()]):
+            _, index = pending.pop(future.key)
+            try:
+                result = future.result()
+            except Exception as exc:        # noqa: BLE001 - the worker died (KilledWorker): a failed run
+                result = {"summary": {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}}
+            future.release()
+            results[plan[index].key] = {"summary": result["summary"], "series": result.get("series")}
+            bar.update(result["summary"].get("status") == "ok")
+    finally:
+        if bar is not None:
+            bar.close()
+        for future, _ in pending.values():
+            future.cancel()
+        try:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        except Exception:                   # noqa: BLE001 - closing after Ctrl-C may complain
+            pass
+    results[None] = {"workers": n_workers, "wall_time_s": time.perf_counter() - t0}
+    return results
