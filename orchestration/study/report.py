@@ -12,6 +12,7 @@ import json
 import resource
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from datetime import datetime
 from pathlib import Path
 
@@ -73,8 +74,19 @@ def build_numbers(plan, results, settings, checks) -> dict:
     return numbers
 
 
-def draw(numbers, results, plan, rb, out_dir, detail_noise) -> dict:
-    """Every figure into out_dir/figures: {name: path}."""
+def without_runs(rb, rule_paths, out_dir) -> tuple:
+    """(checks, Fig. 5 files): the parts that need no co-simulation (done while the runs run)."""
+    checks = all_checks()
+    checks["no_compensator_zero"] = max_compensation(rule_paths["no_compensator"])
+    d = Path(out_dir) / "figures"
+    d.mkdir(parents=True, exist_ok=True)
+    figs = {"fig5_memberships": figures.memberships(rb, d / "fig5_memberships.png")}
+    figs["fig5_surface"], _ = figures.surface(rb, d / "fig5_surface.png")
+    return checks, figs
+
+
+def draw(numbers, results, plan, out_dir, detail_noise, out) -> dict:
+    """The figures of the runs into out_dir/figures, added to ``out`` ({name: path})."""
     d = Path(out_dir) / "figures"
     d.mkdir(parents=True, exist_ok=True)
     series = {r.key: results[r.key].get("series") for r in plan}
@@ -82,8 +94,6 @@ def draw(numbers, results, plan, rb, out_dir, detail_noise) -> dict:
     noisy_key = next((r.key for r in plan if r.labels.get("variant") == "baseline" and r.labels.get("noise")), None)
     noisy = series.get(noisy_key) if noisy_key else None
     waypoints = parse_waypoints(defaults(COMPENSATOR)["waypoints"])
-    out = {"fig5_memberships": figures.memberships(rb, d / "fig5_memberships.png")}
-    out["fig5_surface"], _ = figures.surface(rb, d / "fig5_surface.png")
     if clean is None or analysis.errors_of(clean) is None:
         raise BadUsageError("the clean Section V run sent back no results: cannot draw Fig. 6 and 7 "
                             f"({numbers['runs']['ablation/baseline/clean']['error']})")
@@ -123,11 +133,12 @@ def make_report(out_dir, *, seeds=DEFAULT_SEEDS, scheduler=None, workers=None, t
     if progress:
         _note(f"report: {len(plan)} runs of {t_end:g} s; results in {out_dir}")
     from ...fmus.build import DEFAULT_FMU_DIR
-    results = execute_plan(plan, system, t_end, rule_texts, fmu_dir=fmu_dir or DEFAULT_FMU_DIR,
-                           scheduler=scheduler, workers=workers, progress=progress)
+    with ThreadPoolExecutor(1) as pool:         # the client mostly waits for the workers meanwhile
+        side = pool.submit(without_runs, rb, rule_paths, out_dir)
+        results = execute_plan(plan, system, t_end, rule_texts, fmu_dir=fmu_dir or DEFAULT_FMU_DIR,
+                               scheduler=scheduler, workers=workers, progress=progress)
+        checks, figs = side.result()
     cluster = results[None]
-    checks = all_checks()
-    checks["no_compensator_zero"] = max_compensation(rule_paths["no_compensator"])
     comp = defaults(COMPENSATOR)
     ablation_seeds = sorted({r.labels["seed"] for r in plan if r.group == "ablation" and r.labels["noise"]})
     detail_noise = noise_text({**comp, "noise": True, "seed": ablation_seeds[0]}) if ablation_seeds else "no noisy run"
@@ -137,7 +148,7 @@ def make_report(out_dir, *, seeds=DEFAULT_SEEDS, scheduler=None, workers=None, t
                 "detail_noise": detail_noise, "scheduler": scheduler or "local cluster",
                 "created": datetime.now().isoformat(timespec="seconds")}
     numbers = build_numbers(plan, results, settings, checks)
-    figs = draw(numbers, results, plan, rb, out_dir, detail_noise)
+    figs = draw(numbers, results, plan, out_dir, detail_noise, figs)
     runs_cpu = sum(m["cpu_time_s"] or 0.0 for m in numbers["runs"].values())
     client_cpu = time.process_time() - c0
     # CPU of this process and of its finished children (the local cluster's workers and their CSV
