@@ -144,6 +144,14 @@ def evaluate(numbers: dict) -> list:
         f"vs adaptive {_cm(c_with)}, {_cm(noisy_base)}",
         mc["failed"] == 0 and corr is not None and abs(corr) <= MASS_CORRELATION_MAX))
 
+    f_clean, f_noisy = (fr["clean"] or {}).get("position_error_rms_m"), fr["noisy_median_rms_m"]
+    rows.append(_claim(
+        "adaptation_matters", "implied by Sec. IV-C (not stated)",
+        "The adaptation improves tracking over a frozen estimate Theta_hat = Theta_hat(0).",
+        "second-half RMS of the adaptive controller below that with Gamma = 1e12, clean and noisy median",
+        f"adaptive {_cm(c_with)} clean, {_cm(noisy_base)} noisy; frozen {_cm(f_clean)}, {_cm(f_noisy)}",
+        None not in (c_with, noisy_base, f_clean, f_noisy) and c_with < f_clean and noisy_base < f_noisy))
+
     l1, l2, ly = checks["lemma1"], checks["lemma2"], checks["lyapunov"]
     rows.append(_claim(
         "lemma1", "Lemma 1", "M(y) is symmetric positive definite.",

@@ -97,7 +97,8 @@ def page(numbers: dict, figures: dict) -> str:
     rows = []
     for name, a in ab.items():
         c = a["clean"] or {}
-        rows.append((name, c.get("status", "-"), _cm(c.get("position_error_rms_m")), _cm(c.get("position_error_final_m")),
+        rows.append((name, c.get("status", "-"), _cm(c.get("position_error_rms_m")),
+                     _cm(c.get("position_error_final_m")) if c.get("status") == "ok" else "-",
                      _num(c.get("settle_time_s"), " s") if c.get("status") == "ok" else "-",
                      _cm(a["noisy_median_rms_m"]), _cm(a["noisy_median_final_m"]),
                      _num(a["noisy_median_settle_s"], " s"), f"{a['noisy_failed']}/{len(a['noisy_seeds'])}"))
@@ -136,7 +137,8 @@ def page(numbers: dict, figures: dict) -> str:
                           _p("Wheel radius: the plant's a differs from the nominal a of the controller and the "
                              "compensator; no noise."),
                           _table(["plant a - nominal", "status", "final", "RMS 2nd half"],
-                                 [(f"{x['mismatch_percent']:+g} %", x["status"], _cm(x["position_error_final_m"]),
+                                 [(f"{x['mismatch_percent']:+g} %" if x["mismatch_percent"] else "0 (nominal)",
+                                   x["status"], _cm(x["position_error_final_m"]),
                                    _cm(x["position_error_rms_m"])) for x in rad["rows"]]),
                           fig["wheel_radius"]))
 
