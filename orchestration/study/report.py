@@ -66,7 +66,7 @@ def build_numbers(plan, results, settings, checks) -> dict:
         "checks": checks, "ablation": ab, "montecarlo": mc,
         "stability": analysis.stability(metrics, plan),
         "radius": analysis.radius(metrics, plan, base),
-        "theta": analysis.theta(base, []),
+        "theta": analysis.theta(base),
         "no_compensator_heading": analysis.no_compensator_heading(series.get("ablation/no_compensator/clean")),
         "runs": metrics,
     }

@@ -152,7 +152,7 @@ def _short(m):
                                   "heading_error_final_deg", "error")}
 
 
-def theta(baseline_clean: dict, montecarlo_metrics: list) -> dict:
+def theta(baseline_clean: dict) -> dict:
     """Theta_hat at the end of the clean run against the plant's true Theta."""
     true = list(RobotParameters().Theta)
     final = baseline_clean.get("theta_hat_final")

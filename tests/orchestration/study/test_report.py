@@ -1,8 +1,8 @@
 """``triwheel report`` on a tiny setting, its claims, its checks and its ablation rule files.
 
 The end-to-end test runs a reduced plan through the FMUs on a 2-worker LocalCluster (2 s runs,
-one noisy seed per ablation variant, 2 Monte-Carlo runs, 3 stability cells, 1 radius run:
-about 20 runs, 30-60 s on a shared 2-core machine). Its numbers mean nothing for the paper
+one noisy seed per ablation variant, 2 Monte-Carlo runs, 2 stability cells, 1 radius run:
+21 runs, 60-100 s on the shared 2-core machine). Its numbers mean nothing for the paper
 (2 s of 45); the test checks that every part is there and computed from the runs.
 """
 
