@@ -52,7 +52,7 @@ def _components_dir() -> Path:
 def _sources():
     comp = _components_dir()
     files = sorted(p for p in comp.rglob("*") if p.is_file() and "__pycache__" not in p.parts)
-    own = ["__init__.py", "glue.py", "build.py", "front.py"] + [f.script for f in FMUS]
+    own = ["__init__.py", "glue.py", "front_contract.py", "build.py", "front.py"] + [f.script for f in FMUS]
     files += sorted(_HERE / name for name in own)
     files.append(front.SOURCE)
     return comp, files
@@ -70,11 +70,20 @@ def source_digest() -> str:
     return h.hexdigest()
 
 
+def build_digest(with_front: bool) -> str:
+    """The digest of one kind of build: the sources and whether the FMUs carry the C front.
+
+    FMUs with and without the front behave differently (fmi2Error, exit, state machine), so they
+    differ in digest, in their private package names (its first 10 digits) and so in GUID."""
+    return hashlib.sha256(f"{source_digest()} {'with' if with_front else 'without'} the C front".encode()).hexdigest()
+
+
 def _stage_package(root: Path, spec: FmuSpec, package: str) -> Path:
     pkg = root / package
     shutil.copytree(_components_dir(), pkg / "components", ignore=shutil.ignore_patterns("__pycache__"))
     (pkg / "fmus").mkdir()
     shutil.copy2(_HERE / "glue.py", pkg / "fmus" / "glue.py")
+    shutil.copy2(_HERE / "front_contract.py", pkg / "fmus" / "front_contract.py")
     (pkg / "fmus" / "__init__.py").write_text('"""FMU glue (private copy)."""\n')
     (pkg / "__init__.py").write_text(f'"""Private copy of triwheel for the {spec.model} FMU."""\n')
     return pkg
@@ -118,17 +127,19 @@ def _build_here(model: str, out_dir: str, front_binary: str = "") -> None:
     """Stage the sources with build-unique module names and run pythonfmu (called in a child process)."""
     from pythonfmu import FmuBuilder
     spec = next(s for s in FMUS if s.model == model)
-    tag = source_digest()[:10]
-    # names unique to this build, so FMUs of different builds can share a process
-    package, script_name = f"{spec.package}_{tag}", f"{Path(spec.script).stem}_{tag}.py"
-    with tempfile.TemporaryDirectory(prefix=f"triwheel_{spec.model}_") as tmp:
+    with tempfile.TemporaryDirectory(prefix=f"triwheel_{spec.model}_") as tmp, \
+            tempfile.TemporaryDirectory(prefix="triwheel_front_") as front_tmp:
         tmp = Path(tmp)
+        binary, reason = (front_binary, "") if front_binary else front.compiled(Path(front_tmp))
+        tag = build_digest(not reason)[:10]
+        # names unique to this build, so FMUs of different builds can share a process
+        package, script_name = f"{spec.package}_{tag}", f"{Path(spec.script).stem}_{tag}.py"
         script = tmp / script_name
         script.write_text((_HERE / spec.script).read_text().replace(spec.package, package))
         _stage_package(tmp, spec, package)
         path = FmuBuilder.build_FMU(script, dest=Path(out_dir) / f"{spec.model}.fmu", project_files=[tmp / package],
                                     canGetAndSetFMUstate=True, canSerializeFMUstate=True)
-    print(_FRONT_REPORT, front.attach(Path(path), spec.model, front_binary or None), flush=True)
+        print(_FRONT_REPORT, front.attach(Path(path), spec.model, binary) if binary else reason, flush=True)
     normalize_zip(Path(path))
 
 
@@ -163,19 +174,20 @@ def build_all(out_dir=DEFAULT_FMU_DIR, log=print) -> list:
                 without_front[path.name] = reason
             if log:
                 log(f"built {path}" + (f" (without the C front: {reason})" if reason else ""))
-    (out_dir / _STAMP).write_text(json.dumps({"digest": source_digest(), "fmus": [p.name for p in paths],
+    (out_dir / _STAMP).write_text(json.dumps({"digest": build_digest(not without_front), "fmus": [p.name for p in paths],
                                               "without_fmi_front": without_front}, indent=2) + "\n")
     return paths
 
 
 def up_to_date(out_dir=DEFAULT_FMU_DIR) -> bool:
-    """True if every FMU exists in ``out_dir`` and was built from the current sources."""
+    """True if every FMU exists in ``out_dir`` and was built from the current sources, with the C
+    front if one can be built here (``TRIWHEEL_NO_FMI_FRONT`` set or not)."""
     out_dir = Path(out_dir)
     try:
         stamp = json.loads((out_dir / _STAMP).read_text())
     except (OSError, ValueError):
         return False
-    return stamp.get("digest") == source_digest() and all((out_dir / f"{s.model}.fmu").is_file() for s in FMUS)
+    return stamp.get("digest") == build_digest(not front.why_not()) and all((out_dir / f"{s.model}.fmu").is_file() for s in FMUS)
 
 
 def ensure_built(out_dir=DEFAULT_FMU_DIR, log=print) -> Path:

@@ -1,8 +1,10 @@
 """Put triwheel's C front (``front/fmi2_front.c``) in front of pythonfmu's library in a built FMU.
 
-The front answers fmi2SetReal, fmi2GetReal and fmi2DoStep by calling the Python slave
-directly and forwards every other call to pythonfmu's library, which stays in the FMU as
-``<id>_pythonfmu.so``. It is compiled here, for the platform of this machine, with the C
+The front finalizes Python at exit in C hosts, enforces the FMI 2.0 state machine, returns
+fmi2Error for refused calls, decodes resource URIs, answers fmi2SetReal, fmi2GetReal and
+fmi2DoStep by calling the Python slave directly, and forwards every other call to pythonfmu's
+library, which stays in the FMU as ``<id>_pythonfmu.so``. Its contract with the glue and with
+pythonfmu is ``front_contract.py``, checked here (:func:`why_not`). It is compiled here, for the platform of this machine, with the C
 compiler and the Python headers of this interpreter; where either is missing (or
 :data:`DISABLE_VARIABLE` is set) the FMU keeps pythonfmu's library alone and works as before,
 only slower. docs/fmus.md gives the measurements and the reasons.
@@ -15,6 +17,8 @@ import sysconfig
 import tempfile
 import zipfile
 from pathlib import Path
+
+from . import front_contract
 
 SOURCE = Path(__file__).resolve().parent / "front" / "fmi2_front.c"
 #: Set to 1 to build FMUs with pythonfmu's library alone (for comparison, or a host that needs it).
@@ -45,7 +49,7 @@ def why_not() -> str:
         return f"no Python headers (Python.h not in {include})"
     if _fmi_headers() is None:
         return "fmpy's FMI 2.0 headers (fmpy/c-code) are missing"
-    return ""
+    return front_contract.check()
 
 
 def compile_front(out: Path) -> None:

@@ -25,13 +25,13 @@ from ..components.block import attribute_reader, write_attributes
 from ..components.configure import BUILDERS, PARAMETERS, SIGNALS
 from ..components.errors import TriwheelError
 from ..components.fuzzy import DEFAULT_RULE_FILE
+from . import front_contract
 
 COMPONENT_CLASSES = {"Plant": Plant, "DynamicController": DynamicController,
                      "KinematicCompensator": KinematicCompensator}
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 _CAST = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
-#: The module through which the FMU's C front (fmus/front/fmi2_front.c) takes the slave just made.
-HANDOVER_MODULE = "triwheel_fmi_front"
+HANDOVER_MODULE = front_contract.HANDOVER_MODULE
 
 
 def _hand_over(slave) -> None:
@@ -48,7 +48,7 @@ class ComponentSlave(Fmi2Slave):
     kind: str = ""            # key into components.configure.BUILDERS
     default_step: float = 0.0
     _start_time = 0.0         # set by setup_experiment
-    fmi_front_protocol = 1    # what the C front expects of set_real / get_real / do_step (below)
+    fmi_front_protocol = front_contract.PROTOCOL    # the C front's contract (fmus/front_contract.py)
     author = "triwheel"
     license = "MIT"
     version = "0.1.0"
@@ -91,10 +91,13 @@ class ComponentSlave(Fmi2Slave):
     # -- values ----------------------------------------------------------------
     def _set_parameter(self, name, value):
         if self._initialized and not self._tunable[name]:
-            # FMI 2.0: a fixed parameter is set before fmi2ExitInitializationMode only (pythonfmu
-            # makes this raise fmi2Fatal; it has no fmi2Error). Rebuilding would change the model mid-run.
-            raise TriwheelError(f"{self.kind}: parameter {name} is fixed: it can only be set before "
-                                f"initialization ends (got {value!r} during the run)")
+            # FMI 2.0: a fixed parameter is set before fmi2ExitInitializationMode only. With the C
+            # front the call is refused (fmi2Error); pythonfmu alone has no fmi2Error: a raise is fmi2Fatal.
+            reason = (f"{self.kind}: parameter {name} is fixed: it can only be set before "
+                      f"initialization ends (got {value!r} during the run)")
+            if front_contract.refuse(self, reason):
+                return
+            raise TriwheelError(reason)
         self._params[name] = value
         if self._initialized:                  # a tunable parameter changed during the run
             self._retune()
@@ -205,9 +208,10 @@ class ComponentSlave(Fmi2Slave):
         try:
             comp.do_step(current_time, step_size)
         except TriwheelError as exc:
-            # fmi2Discard with the reason in the log: the instance stays valid (a raise would be
-            # fmi2Fatal, after which pythonfmu's instance must not even be freed)
-            self.log(str(exc), Fmi2Status.error)           # the message names the component
+            # with the C front: fmi2Error with the reason logged. pythonfmu alone: fmi2Discard with the
+            # reason in the log (a raise would be fmi2Fatal, after which its instance must not be freed)
+            if not front_contract.refuse(self, str(exc)):  # the message names the component
+                self.log(str(exc), Fmi2Status.error)
             return False
         self._fresh = False
         return True

@@ -1,41 +1,60 @@
 /*
  * triwheel's FMI 2.0 front: the shared library an importer loads from a triwheel FMU.
  *
- * pythonfmu's own library travels beside it as <id>_pythonfmu.so (FRONT_SUFFIX) and does all
- * the work except the three calls a master makes at every communication point: fmi2SetReal,
- * fmi2GetReal and fmi2DoStep. Those this front hands straight to the Python slave's set_real,
- * get_real and do_step, skipping pythonfmu's C++ layer (a std::function, Py_BuildValue per
- * value, a method looked up by name and three strings built for the log queue per call).
- * Values cross as Python floats both ways, so results are the same bit for bit.
+ * pythonfmu's own library travels beside it as <id>_pythonfmu.so (FRONT_SUFFIX) and runs the
+ * Python slave. The front sits between the importer and it, and does for every host what
+ * pythonfmu 0.7.0 does not:
  *
- * The slave is handed over by the FMU's Python glue (fmus/glue.py, HANDOVER_MODULE): after
- * pythonfmu's fmi2Instantiate (or fmi2Reset) returns, the front takes the slave the glue
- * registered last, if its instance name matches; otherwise (or for an FMU without the glue's
- * protocol) every call goes to pythonfmu unchanged. Messages the slave logs are passed to the
- * importer's logger as pythonfmu passes them (same debug-logging switch and categories), and a
- * Python exception is reported as pythonfmu reports it (fmi2Fatal, "Fatal py exception ...").
+ * - Exit: where pythonfmu started Python itself (a C host), Python is finalized from a C exit
+ *   handler registered again after every instantiate, exitInitializationMode, first doStep,
+ *   terminate and free, so it runs before the exit-time destructors of the extension modules
+ *   loaded by then (scipy's); the front pins itself in memory so that a host's dlclose does not
+ *   take the handler away. pythonfmu alone finalizes from a static destructor registered when
+ *   its library was loaded, after those destructors ran: a crash at exit in most runs.
+ * - FMI 2.0 state machine: each instance's state is tracked; a call in the wrong state, or any
+ *   call after fmi2Fatal, returns fmi2Error with a message (pythonfmu crashes or runs it).
+ * - Refusals: a call the slave refuses (fmus/front_contract.py) returns fmi2Error with the reason
+ *   logged under "logStatusError" (pythonfmu has only fmi2Fatal and fmi2Discard).
+ * - Resources: the resource URI is decoded fully (RFC 3986 percent-encoding, file://localhost);
+ *   a missing resource folder is an error at instantiate, not a crash; pythonfmu is given a
+ *   path it can use whatever characters the folder's name has.
+ * - Fast path: fmi2SetReal, fmi2GetReal and fmi2DoStep go straight to the Python slave's
+ *   set_real, get_real and do_step, skipping pythonfmu's C++ layer (Py_BuildValue per value, a
+ *   method looked up by name, three strings per call for the log queue). Values cross as
+ *   Python floats both ways: the same results bit for bit.
  *
- * Everything else is forwarded. Built by fmus/front.py with the stable ABI of Python 3.8; like
- * pythonfmu's library it takes the Python symbols from the process (a Python host, or libpython
- * preloaded). docs/fmus.md says why this exists and how to build without it.
+ * Everything else is forwarded. The slave is handed over by the FMU's glue (fmus/glue.py)
+ * through the module HANDOVER_MODULE; the contract's Python side is fmus/front_contract.py,
+ * whose names the #defines below repeat. Built by fmus/front.py with the stable ABI of Python
+ * 3.8; like pythonfmu's library it takes the Python symbols from the process (a Python host, or
+ * libpython preloaded). docs/fmus.md says why this exists and how to build without it.
  */
 #define Py_LIMITED_API 0x03080000
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 
 #include <dlfcn.h>
+#include <fcntl.h>
 #include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include "fmi2Functions.h"
 
+/* the contract (fmus/front_contract.py) */
 #define FRONT_SUFFIX "_pythonfmu.so"
 #define HANDOVER_MODULE "triwheel_fmi_front"
 #define PROTOCOL_ATTRIBUTE "fmi_front_protocol"
-#define PROTOCOL 1L
-#define MAX_CATEGORIES 16
+#define PROTOCOL 2L
+#define REFUSALS_ATTRIBUTE "fmi_front_refusals"
+#define ERROR_CATEGORY "logStatusError"
+#define FINALIZE_SYMBOL "finalizePythonInterpreter"
+/* the owner of the interpreter publishes its exit-handler registration here (a capsule) */
+#define EXIT_HANDLER_ATTRIBUTE "exit_handler"
+#define EXIT_HANDLER_CAPSULE HANDOVER_MODULE ".exit_handler"
 
 /* pythonfmu's functions, resolved once per loaded front */
 #define FMI2_FUNCTIONS(X) \
@@ -56,25 +75,52 @@ static struct {
 } real;
 static pthread_once_t real_once = PTHREAD_ONCE_INIT;
 
+/* The FMI 2.0 co-simulation states (one bit each, so that a set of them is a mask). A doStep
+ * runs to its end, so stepInProgress and stepCanceled never last beyond a call. */
+enum {
+    INSTANTIATED = 1, INITIALIZATION_MODE = 2, STEP_COMPLETE = 4, STEP_FAILED = 8, TERMINATED = 16,
+    ERROR_STATE = 32, FATAL_STATE = 64,
+};
+#define ANY_STATE (INSTANTIATED | INITIALIZATION_MODE | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR_STATE)
+#define READABLE (INITIALIZATION_MODE | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR_STATE)
+#define SETTABLE (INSTANTIATED | INITIALIZATION_MODE | STEP_COMPLETE)
+
+static const char* state_name(int state)
+{
+    switch (state) {
+    case INSTANTIATED: return "instantiated";
+    case INITIALIZATION_MODE: return "initialization mode";
+    case STEP_COMPLETE: return "step complete";
+    case STEP_FAILED: return "step failed (after fmi2Discard)";
+    case TERMINATED: return "terminated";
+    case ERROR_STATE: return "error (after fmi2Error: only fmi2Reset, fmi2FreeInstance and reading remain)";
+    default: return "fatal (after fmi2Fatal: only fmi2FreeInstance remains)";
+    }
+}
+
 typedef struct {
     fmi2Component c;                  /* pythonfmu's component */
     char* name;
     char* resources;                  /* the resource folder as pythonfmu gives it to the slave */
+    int resources_fd;                 /* an open folder behind resources = /proc/self/fd/N, or -1 */
     fmi2CallbackLogger logger;
     fmi2ComponentEnvironment env;
     int debug_logging;
-    int n_categories;
-    char* categories[MAX_CATEGORIES];
+    size_t n_categories;
+    char** categories;
+    int state;                        /* one of the states above */
+    int state_before_error;           /* where fmi2SetFMUstate returns to from the error state */
+    int pythonfmu_released;           /* pythonfmu released its Python objects (its fmi2Fatal): not freed again */
+    int stepped;                      /* a fast doStep ran: the step status below is ours */
+    fmi2Real last_successful_time;
+    int wants_to_terminate;
     /* the fast path: NULL slave means everything is forwarded */
     PyObject* slave;
     PyObject* set_real;
     PyObject* get_real;
     PyObject* do_step;
     PyObject* log_queue;
-    int dead;                         /* a fast call ended in fmi2Fatal */
-    int stepped;                      /* a fast doStep ran: the step status below is ours */
-    fmi2Real last_successful_time;
-    int wants_to_terminate;
+    PyObject* refusals;               /* the list the slave appends refusal reasons to */
 } Front;
 
 static void anchor(void) {}
@@ -105,7 +151,7 @@ static void load_real(void)
     }
     FMI2_FUNCTIONS(X)
 #undef X
-    real.finalize = (void (*)(void))dlsym(lib, "finalizePythonInterpreter");
+    real.finalize = (void (*)(void))dlsym(lib, FINALIZE_SYMBOL);
 }
 
 /* The importer unloads the front: pythonfmu's library goes with it, as it went before the front. */
@@ -115,29 +161,148 @@ __attribute__((destructor)) static void unload_real(void)
         dlclose(real.lib);
 }
 
-/* -- logging as pythonfmu's Fmi2Logger does it -------------------------------------------- */
-static void log_message(Front* f, fmi2Status status, const char* category, const char* message)
+/* -- Python's end in a C host ---------------------------------------------------------------
+ * Exit handlers run in reverse order of registration. pythonfmu finalizes Python from a static
+ * destructor registered when its library was loaded, before any extension module; scipy's
+ * C++ extensions register destructors when they load, and those then run first, so
+ * Py_Finalize walks objects whose C++ state is gone. The front that saw its pythonfmu start
+ * Python (the owner) finalizes it from an exit handler that every front registers again after
+ * each call that may have loaded modules: the latest registration runs first. The owner pins
+ * itself (a host's dlclose would unload the handler) and publishes the registration in
+ * HANDOVER_MODULE for the fronts of other FMUs. In a Python host nothing of this happens:
+ * Python was initialized before, pythonfmu does not own it, and the host finalizes it itself. */
+static int finalized;
+
+static void finalize_at_exit(void)
 {
-    if (!f->debug_logging || !f->logger)
+    if (finalized)
         return;
-    if (f->n_categories) {
-        int found = 0;
-        for (int i = 0; i < f->n_categories && !found; i++)
-            found = strcmp(f->categories[i], category) == 0;
-        if (!found)
-            return;
-    }
-    f->logger(f->env, f->name, status, category, message);
+    finalized = 1;
+    if (real.finalize)
+        real.finalize();              /* pythonfmu's worker thread runs Py_Finalize */
 }
 
-static void set_categories(Front* f, int on, size_t n, const fmi2String categories[])
+static void register_exit_handler(void) { atexit(finalize_at_exit); }
+
+static void (*registration)(void);   /* the owner's register_exit_handler, once known */
+
+/* Register the owner's exit handler again (GIL held if gil, for the first lookup). */
+static void schedule_finalize(int gil)
 {
-    for (int i = 0; i < f->n_categories; i++)
+    if (!registration && gil) {
+        PyObject* module = PyImport_AddModule(HANDOVER_MODULE); /* borrowed */
+        PyObject* capsule = module ? PyObject_GetAttrString(module, EXIT_HANDLER_ATTRIBUTE) : NULL;
+        if (capsule && PyCapsule_IsValid(capsule, EXIT_HANDLER_CAPSULE))
+            registration = (void (*)(void))PyCapsule_GetPointer(capsule, EXIT_HANDLER_CAPSULE);
+        Py_XDECREF(capsule);
+        PyErr_Clear();
+    }
+    if (registration)
+        registration();
+}
+
+/* This front's pythonfmu has just started Python (GIL held): keep the front loaded, publish. */
+static void become_owner(void)
+{
+    Dl_info info;
+    if (dladdr((void*)&anchor, &info) && info.dli_fname)
+        dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
+    PyObject* module = PyImport_AddModule(HANDOVER_MODULE);
+    PyObject* capsule = PyCapsule_New((void*)register_exit_handler, EXIT_HANDLER_CAPSULE, NULL);
+    if (module && capsule)
+        PyObject_SetAttrString(module, EXIT_HANDLER_ATTRIBUTE, capsule);
+    Py_XDECREF(capsule);
+    PyErr_Clear();
+    registration = register_exit_handler;
+}
+
+/* -- logging ------------------------------------------------------------------------------ */
+static int category_passes(const Front* f, const char* category)
+{
+    if (!f->n_categories)
+        return 1;
+    for (size_t i = 0; i < f->n_categories; i++)
+        if (strcmp(f->categories[i], category) == 0)
+            return 1;
+    return 0;
+}
+
+/* A message of the slave, passed on as pythonfmu's Fmi2Logger does (debug logging on, category). */
+static void log_message(Front* f, fmi2Status status, const char* category, const char* message)
+{
+    if (f->debug_logging && f->logger && category_passes(f, category))
+        f->logger(f->env, f->name, status, category, message);
+}
+
+/* The front's own error message: passed on whether debug logging is on or not (it explains the
+ * fmi2Error returned); with debug logging on, only if its category is among the chosen ones. */
+static void log_error(Front* f, const char* message)
+{
+    if (f->logger && (!f->debug_logging || category_passes(f, ERROR_CATEGORY)))
+        f->logger(f->env, f->name, fmi2Error, ERROR_CATEGORY, message);
+}
+
+static void enter_error(Front* f)
+{
+    if (f->state != ERROR_STATE && f->state != FATAL_STATE) {
+        f->state_before_error = f->state;
+        f->state = ERROR_STATE;
+    }
+}
+
+/* fmi2Error with a message (the instance enters the error state, as FMI 2.0 says). */
+static fmi2Status refuse(Front* f, const char* message)
+{
+    log_error(f, message);
+    enter_error(f);
+    return fmi2Error;
+}
+
+/* 1 if function fn may be called in f's state (a mask of states), else 0 with fmi2Error logged. */
+static int allowed(Front* f, int states, const char* fn)
+{
+    if (f->state & states)
+        return 1;
+    char text[320];
+    snprintf(text, sizeof text, "%s is not allowed in the state %s (FMI 2.0 co-simulation)", fn,
+             state_name(f->state));
+    log_error(f, text);
+    enter_error(f);
+    return 0;
+}
+
+#define FRONT(c) ((Front*)(c))
+/* The Front of component c in one of the states, or return fmi2Error from the calling function. */
+#define ENTER(f, c, states, fn)                   \
+    Front* f = FRONT(c);                          \
+    if (!f || !allowed(f, (states), (fn)))       \
+        return fmi2Error;
+
+static int set_categories(Front* f, int on, size_t n, const fmi2String categories[])
+{
+    for (size_t i = 0; i < f->n_categories; i++)
         free(f->categories[i]);
+    free(f->categories);
+    f->categories = NULL;
     f->n_categories = 0;
     f->debug_logging = on;
-    for (size_t i = 0; i < n && i < MAX_CATEGORIES; i++)
-        f->categories[f->n_categories++] = strdup(categories[i] ? categories[i] : "");
+    if (!n || !categories)
+        return 1;
+    char** copy = calloc(n, sizeof *copy);
+    if (!copy)
+        return 0;
+    for (size_t i = 0; i < n; i++) {
+        copy[i] = strdup(categories[i] ? categories[i] : "");
+        if (!copy[i]) {
+            for (size_t k = 0; k < i; k++)
+                free(copy[k]);
+            free(copy);
+            return 0;
+        }
+    }
+    f->categories = copy;
+    f->n_categories = n;
+    return 1;
 }
 
 /* The slave's queued messages (pythonfmu's Fmi2Slave.log) to the logger, then the queue cleared. */
@@ -165,6 +330,41 @@ static void forward_log_queue(Front* f)
         PyList_SetSlice(f->log_queue, 0, n, NULL);
 }
 
+/* After a call into the slave (GIL held): fmi2Error with each reason logged if it refused. */
+static fmi2Status take_refusals(Front* f, fmi2Status status)
+{
+    Py_ssize_t n = f->refusals ? PyList_Size(f->refusals) : 0;
+    if (n <= 0)
+        return status;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject* reason = PyList_GetItem(f->refusals, i); /* borrowed */
+        PyObject* bytes = reason ? PyUnicode_AsUTF8String(reason) : NULL;
+        log_error(f, bytes ? PyBytes_AsString(bytes) : "the call was refused");
+        Py_XDECREF(bytes);
+    }
+    PyList_SetSlice(f->refusals, 0, n, NULL);
+    PyErr_Clear();
+    enter_error(f);
+    return status > fmi2Error ? status : fmi2Error;
+}
+
+/* The status of a forwarded call, with the state it leads to; refusals read from the slave. */
+static fmi2Status forwarded(Front* f, fmi2Status status)
+{
+    if (f->refusals) {
+        PyGILState_STATE g = PyGILState_Ensure();
+        status = take_refusals(f, status);
+        PyGILState_Release(g);
+    }
+    if (status == fmi2Error) {
+        enter_error(f);
+    } else if (status == fmi2Fatal) {
+        f->state = FATAL_STATE;
+        f->pythonfmu_released = 1;    /* pythonfmu released its slave and would release it again */
+    }
+    return status;
+}
+
 /* The Python error of a fast call, reported as pythonfmu's handle_py_exception does. */
 static fmi2Status fail(Front* f, const char* what)
 {
@@ -188,7 +388,7 @@ static fmi2Status fail(Front* f, const char* what)
     Py_XDECREF(type);
     Py_XDECREF(value);
     Py_XDECREF(tb);
-    f->dead = 1;
+    f->state = FATAL_STATE;           /* pythonfmu's own instance is intact: it can be freed */
     return fmi2Fatal;
 }
 
@@ -205,6 +405,136 @@ static PyObject* tuple_of(size_t n, const fmi2ValueReference vr[], const fmi2Rea
     return t;
 }
 
+/* -- the resource location ---------------------------------------------------------------- */
+static int hex_value(char c)
+{
+    if (c >= '0' && c <= '9')
+        return c - '0';
+    if (c >= 'a' && c <= 'f')
+        return c - 'a' + 10;
+    if (c >= 'A' && c <= 'F')
+        return c - 'A' + 10;
+    return -1;
+}
+
+/* The path of a file URI (RFC 8089: file:///p, file://localhost/p, file:/p), percent-decoded
+ * (RFC 3986; a '%' not followed by two hex digits stays as it is), or a plain absolute path as
+ * it is. decode=0 leaves the escapes (for hosts that do not encode). NULL with why set if invalid. */
+static char* uri_path(const char* uri, int decode, char* why, size_t n_why)
+{
+    const char* p = uri;
+    if (strncmp(p, "file:", 5) == 0) {
+        p += 5;
+        if (strncmp(p, "//", 2) == 0) {
+            p += 2;
+            const char* slash = strchr(p, '/');
+            size_t host = slash ? (size_t)(slash - p) : strlen(p);
+            if (!slash || !(host == 0 || (host == 9 && strncmp(p, "localhost", 9) == 0))) {
+                snprintf(why, n_why, "the resource location %s names another host or no path", uri);
+                return NULL;
+            }
+            p = slash;
+        }
+    }
+    if (*p != '/') {
+        snprintf(why, n_why, "the resource location %s is not a file URI or an absolute path", uri);
+        return NULL;
+    }
+    char* out = malloc(strlen(p) + 1);
+    if (!out) {
+        snprintf(why, n_why, "out of memory");
+        return NULL;
+    }
+    char* o = out;
+    while (*p) {
+        int hi, lo;
+        if (decode && p[0] == '%' && (hi = hex_value(p[1])) >= 0 && (lo = hex_value(p[2])) >= 0) {
+            if (hi == 0 && lo == 0) {
+                free(out);
+                snprintf(why, n_why, "the resource location %s contains %%00", uri);
+                return NULL;
+            }
+            *o++ = (char)(hi * 16 + lo);
+            p += 3;
+        } else {
+            *o++ = *p++;
+        }
+    }
+    *o = 0;
+    return out;
+}
+
+static int is_folder_with_slave(const char* path)
+{
+    struct stat st;
+    if (stat(path, &st) != 0 || !S_ISDIR(st.st_mode))
+        return 0;
+    size_t n = strlen(path) + 32;
+    char* file = malloc(n);
+    if (!file)
+        return 0;
+    snprintf(file, n, "%s/slavemodule.txt", path);
+    int ok = access(file, R_OK) == 0;
+    free(file);
+    return ok;
+}
+
+static int valid_utf8(const unsigned char* s)
+{
+    while (*s) {
+        int extra = *s < 0x80 ? 0 : (*s >> 5) == 6 ? 1 : (*s >> 4) == 14 ? 2 : (*s >> 3) == 30 ? 3 : -1;
+        if (extra < 0)
+            return 0;
+        for (s++; extra > 0; extra--, s++)
+            if ((*s >> 6) != 2)
+                return 0;
+    }
+    return 1;
+}
+
+/* The resource folder for pythonfmu, which turns "%20" into a space, drops "file://" and needs
+ * UTF-8: the decoded path itself where pythonfmu leaves it unchanged, else /proc/self/fd/N of the
+ * folder opened here (kept open in f->resources_fd). NULL with why set if there is no such folder. */
+static char* resource_folder(Front* f, const char* uri, char* why, size_t n_why)
+{
+    if (!uri || !*uri) {
+        snprintf(why, n_why, "no resource location given (the FMU's Python code is in its resources folder)");
+        return NULL;
+    }
+    char* path = uri_path(uri, 1, why, n_why);
+    if (!path)
+        return NULL;
+    if (!is_folder_with_slave(path)) {
+        char* raw = uri_path(uri, 0, why, n_why);      /* a host that did not percent-encode */
+        if (raw && is_folder_with_slave(raw)) {
+            free(path);
+            path = raw;
+        } else {
+            free(raw);
+            snprintf(why, n_why, "the resource folder %s (from %s) does not exist or has no slavemodule.txt",
+                     path, uri);
+            free(path);
+            return NULL;
+        }
+    }
+    if (valid_utf8((const unsigned char*)path) && !strstr(path, "%20") && !strstr(path, "file://"))
+        return path;
+    f->resources_fd = open(path, O_PATH | O_DIRECTORY | O_CLOEXEC);
+    if (f->resources_fd < 0) {
+        snprintf(why, n_why, "the resource folder %s cannot be opened", path);
+        free(path);
+        return NULL;
+    }
+    free(path);
+    char* proc = malloc(40);
+    if (!proc) {
+        snprintf(why, n_why, "out of memory");
+        return NULL;
+    }
+    snprintf(proc, 40, "/proc/self/fd/%d", f->resources_fd);
+    return proc;
+}
+
 /* -- the handover ------------------------------------------------------------------------ */
 static void drop_slave(Front* f)
 {
@@ -212,29 +542,8 @@ static void drop_slave(Front* f)
     Py_CLEAR(f->get_real);
     Py_CLEAR(f->do_step);
     Py_CLEAR(f->log_queue);
+    Py_CLEAR(f->refusals);
     Py_CLEAR(f->slave);
-}
-
-/* The resource location as pythonfmu decodes it for the slave: "%20" as a space, "file://" dropped. */
-static char* decode_location(const char* uri)
-{
-    char* out = malloc(strlen(uri ? uri : "") + 1);
-    if (!out)
-        return NULL;
-    char* o = out;
-    for (const char* s = uri ? uri : ""; *s;) {
-        if (strncmp(s, "%20", 3) == 0) {
-            *o++ = ' ';
-            s += 3;
-        } else {
-            *o++ = *s++;
-        }
-    }
-    *o = 0;
-    char* scheme = strstr(out, "file://");
-    if (scheme)
-        memmove(scheme, scheme + 7, strlen(scheme + 7) + 1);
-    return out;
 }
 
 /* 1 if obj.attr is the string expected (GIL held; a missing attribute is not an error here). */
@@ -269,7 +578,9 @@ static void take_slave(Front* f)
         f->get_real = PyObject_GetAttrString(slave, "get_real");
         f->do_step = PyObject_GetAttrString(slave, "do_step");
         f->log_queue = PyObject_CallMethod(slave, "_get_log_queue", NULL);
-        if (f->set_real && f->get_real && f->do_step && f->log_queue && PyList_Check(f->log_queue)) {
+        f->refusals = PyList_New(0);
+        if (f->set_real && f->get_real && f->do_step && f->log_queue && PyList_Check(f->log_queue) &&
+            f->refusals && PyObject_SetAttrString(slave, REFUSALS_ATTRIBUTE, f->refusals) == 0) {
             f->slave = slave;
             slave = NULL;
         } else {
@@ -281,55 +592,89 @@ static void take_slave(Front* f)
 }
 
 /* -- the FMI functions ------------------------------------------------------------------- */
-#define FRONT(c) ((Front*)(c))
-
 const char* fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char* fmi2GetVersion(void) { return fmi2Version; }
+
+static void free_front(Front* f)
+{
+    set_categories(f, 0, 0, NULL);
+    if (f->resources_fd >= 0)
+        close(f->resources_fd);
+    free(f->name);
+    free(f->resources);
+    free(f);
+}
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions* functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn)
 {
+    fmi2CallbackLogger logger = functions ? functions->logger : NULL;
+    fmi2ComponentEnvironment env = functions ? functions->componentEnvironment : NULL;
+    const char* name = instanceName ? instanceName : "";
     pthread_once(&real_once, load_real);
     if (real.error[0] || !real.Instantiate) {
-        if (functions && functions->logger)
-            functions->logger(functions->componentEnvironment, instanceName, fmi2Fatal, "", real.error);
+        if (logger)
+            logger(env, name, fmi2Fatal, "logStatusFatal", real.error);
         return NULL;
     }
-    fmi2Component c = real.Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions,
-                                       visible, loggingOn);
-    if (!c)
-        return NULL;
     Front* f = calloc(1, sizeof *f);
-    if (!f) {
-        real.FreeInstance(c);
+    char why[4400] = "out of memory";
+    if (f) {
+        f->resources_fd = -1;
+        f->name = strdup(name);
+        f->resources = f->name ? resource_folder(f, fmuResourceLocation, why, sizeof why) : NULL;
+    }
+    if (!f || !f->name || !f->resources) {
+        if (logger)
+            logger(env, name, fmi2Error, ERROR_CATEGORY, why);
+        if (f)
+            free_front(f);
+        return NULL;
+    }
+    f->logger = logger;
+    f->env = env;
+    f->debug_logging = loggingOn == fmi2True;
+    f->state = INSTANTIATED;
+    /* pythonfmu strips "file://" and turns "%20" into a space: the folder, as it will use it */
+    size_t n = strlen(f->resources) + 8;
+    char* location = malloc(n);
+    if (!location) {
+        if (logger)
+            logger(env, name, fmi2Error, ERROR_CATEGORY, "out of memory");
+        free_front(f);
+        return NULL;
+    }
+    snprintf(location, n, "file://%s", f->resources);
+    int python_was_running = Py_IsInitialized();
+    fmi2Component c = real.Instantiate(instanceName, fmuType, fmuGUID, location, functions, visible, loggingOn);
+    free(location);
+    if (!c) {
+        free_front(f);
         return NULL;
     }
     f->c = c;
-    f->name = strdup(instanceName ? instanceName : "");
-    f->resources = decode_location(fmuResourceLocation);
-    f->logger = functions ? functions->logger : NULL;
-    f->env = functions ? functions->componentEnvironment : NULL;
-    f->debug_logging = loggingOn == fmi2True;
     PyGILState_STATE g = PyGILState_Ensure();
+    if (!python_was_running && !registration)
+        become_owner();
     take_slave(f);
+    schedule_finalize(1);
     PyGILState_Release(g);
     return f;
 }
 
 void fmi2FreeInstance(fmi2Component c)
 {
-    if (!c)
-        return;
     Front* f = FRONT(c);
+    if (!f)
+        return;
     PyGILState_STATE g = PyGILState_Ensure();
     drop_slave(f);
+    schedule_finalize(1);
     PyGILState_Release(g);
-    real.FreeInstance(f->c);
-    set_categories(f, 0, 0, NULL);
-    free(f->name);
-    free(f->resources);
-    free(f);
+    if (!f->pythonfmu_released)
+        real.FreeInstance(f->c);
+    free_front(f);
 }
 
 /* pythonfmu's extra export: the importer releases the interpreter handle before unloading */
@@ -341,28 +686,67 @@ __attribute__((visibility("default"))) void finalizePythonInterpreter(void)
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n, const fmi2String categories[])
 {
-    set_categories(FRONT(c), loggingOn == fmi2True, n, categories);
-    return real.SetDebugLogging(FRONT(c)->c, loggingOn, n, categories);
+    ENTER(f, c, ANY_STATE, "fmi2SetDebugLogging")
+    if (!set_categories(f, loggingOn == fmi2True, n, categories))
+        return refuse(f, "fmi2SetDebugLogging: out of memory for the log categories");
+    return forwarded(f, real.SetDebugLogging(f->c, loggingOn, n, categories));
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real start,
+                               fmi2Boolean stopDef, fmi2Real stop)
+{
+    ENTER(f, c, INSTANTIATED, "fmi2SetupExperiment")
+    return forwarded(f, real.SetupExperiment(f->c, tolDef, tol, start, stopDef, stop));
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    ENTER(f, c, INSTANTIATED, "fmi2EnterInitializationMode")
+    fmi2Status s = forwarded(f, real.EnterInitializationMode(f->c));
+    if (s <= fmi2Warning)
+        f->state = INITIALIZATION_MODE;
+    return s;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    ENTER(f, c, INITIALIZATION_MODE, "fmi2ExitInitializationMode")
+    fmi2Status s = forwarded(f, real.ExitInitializationMode(f->c));
+    if (s <= fmi2Warning)
+        f->state = STEP_COMPLETE;
+    schedule_finalize(0);             /* the component is built now: its modules are loaded */
+    return s;
+}
+
+fmi2Status fmi2Terminate(fmi2Component c)
+{
+    ENTER(f, c, STEP_COMPLETE | STEP_FAILED, "fmi2Terminate")
+    fmi2Status s = forwarded(f, real.Terminate(f->c));
+    if (s <= fmi2Warning)
+        f->state = TERMINATED;
+    schedule_finalize(0);
+    return s;
 }
 
 fmi2Status fmi2Reset(fmi2Component c)
 {
-    Front* f = FRONT(c);
-    fmi2Status s = real.Reset(f->c);     /* pythonfmu makes a new Python slave */
+    ENTER(f, c, ANY_STATE, "fmi2Reset")
+    fmi2Status s = forwarded(f, real.Reset(f->c));     /* pythonfmu makes a new Python slave */
+    if (s > fmi2Warning)
+        return s;
     PyGILState_STATE g = PyGILState_Ensure();
     take_slave(f);
     PyGILState_Release(g);
-    f->dead = f->stepped = f->wants_to_terminate = 0;
+    f->stepped = f->wants_to_terminate = 0;
+    f->state = INSTANTIATED;
     return s;
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
 {
-    Front* f = FRONT(c);
+    ENTER(f, c, SETTABLE, "fmi2SetReal")
     if (!f->slave)
-        return real.SetReal(f->c, vr, nvr, value);
-    if (f->dead)
-        return fmi2Fatal;
+        return forwarded(f, real.SetReal(f->c, vr, nvr, value));
     PyGILState_STATE g = PyGILState_Ensure();
     fmi2Status status = fmi2OK;
     PyObject* vrs = tuple_of(nvr, vr, NULL);
@@ -375,6 +759,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     else {
         Py_DECREF(res);
         forward_log_queue(f);
+        status = take_refusals(f, status);
     }
     PyGILState_Release(g);
     return status;
@@ -382,11 +767,9 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
 {
-    Front* f = FRONT(c);
+    ENTER(f, c, READABLE, "fmi2GetReal")
     if (!f->slave)
-        return real.GetReal(f->c, vr, nvr, value);
-    if (f->dead)
-        return fmi2Fatal;
+        return forwarded(f, real.GetReal(f->c, vr, nvr, value));
     PyGILState_STATE g = PyGILState_Ensure();
     fmi2Status status = fmi2OK;
     PyObject* vrs = tuple_of(nvr, vr, NULL);
@@ -412,11 +795,13 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
-    Front* f = FRONT(c);
-    if (!f->slave)
-        return real.DoStep(f->c, t, h, noSetFMUStatePriorToCurrentPoint);
-    if (f->dead)
-        return fmi2Fatal;
+    ENTER(f, c, STEP_COMPLETE, "fmi2DoStep")
+    if (!f->slave) {
+        fmi2Status s = forwarded(f, real.DoStep(f->c, t, h, noSetFMUStatePriorToCurrentPoint));
+        if (s == fmi2Discard)
+            f->state = STEP_FAILED;
+        return s;
+    }
     PyGILState_STATE g = PyGILState_Ensure();
     fmi2Status status;
     PyObject* pt = PyFloat_FromDouble(t);
@@ -430,77 +815,96 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
         status = fail(f, "[doStep] PyObject_CallMethod");
     } else {
         forward_log_queue(f);
-        /* as pythonfmu's fmi2DoStep: false is fmi2Discard, and the FMU wants to terminate */
+        status = take_refusals(f, ok ? fmi2OK : fmi2Discard);
+        if (status == fmi2Discard) {
+            /* as pythonfmu's fmi2DoStep: false is fmi2Discard, and the FMU wants to terminate */
+            f->wants_to_terminate = 1;
+            f->state = STEP_FAILED;
+        }
         f->stepped = 1;
-        f->last_successful_time = ok ? t + h : t;
-        f->wants_to_terminate = f->wants_to_terminate || !ok;
-        status = ok ? fmi2OK : fmi2Discard;
+        f->last_successful_time = status == fmi2OK ? t + h : t;
     }
     PyGILState_Release(g);
+    if (f->stepped == 1 && status == fmi2OK) {
+        f->stepped = 2;                   /* the first step may have loaded modules */
+        schedule_finalize(0);
+    }
     return status;
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real* value)
 {
-    Front* f = FRONT(c);
+    ENTER(f, c, ANY_STATE, "fmi2GetRealStatus")
     if (f->stepped && s == fmi2LastSuccessfulTime) {
         *value = f->last_successful_time;
         return fmi2OK;
     }
-    return real.GetRealStatus(f->c, s, value);
+    return forwarded(f, real.GetRealStatus(f->c, s, value));
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean* value)
 {
-    Front* f = FRONT(c);
+    ENTER(f, c, ANY_STATE, "fmi2GetBooleanStatus")
     if (f->stepped && s == fmi2Terminated) {
         *value = f->wants_to_terminate ? fmi2True : fmi2False;
         return fmi2OK;
     }
-    return real.GetBooleanStatus(f->c, s, value);
+    return forwarded(f, real.GetBooleanStatus(f->c, s, value));
 }
 
-/* -- forwarded unchanged ----------------------------------------------------------------- */
-fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real start,
-                               fmi2Boolean stopDef, fmi2Real stop)
-{ return real.SetupExperiment(FRONT(c)->c, tolDef, tol, start, stopDef, stop); }
-fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return real.EnterInitializationMode(FRONT(c)->c); }
-fmi2Status fmi2ExitInitializationMode(fmi2Component c) { return real.ExitInitializationMode(FRONT(c)->c); }
-fmi2Status fmi2Terminate(fmi2Component c) { return real.Terminate(FRONT(c)->c); }
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
+{
+    ENTER(f, c, ANY_STATE, "fmi2SetFMUstate")
+    int from_error = f->state == ERROR_STATE;
+    fmi2Status s = forwarded(f, real.SetFMUstate(f->c, state));
+    if (s <= fmi2Warning && from_error)
+        f->state = f->state_before_error;      /* FMI 2.0: a stored state restarts after fmi2Error */
+    return s;
+}
+
+/* -- forwarded, in the states FMI 2.0 allows ---------------------------------------------- */
+#define FORWARD(fn, states, call)                  \
+    {                                              \
+        ENTER(f, c, states, "fmi2" #fn)            \
+        return forwarded(f, real.fn call);         \
+    }
+
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[])
-{ return real.GetInteger(FRONT(c)->c, vr, n, v); }
+FORWARD(GetInteger, READABLE, (f->c, vr, n, v))
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[])
-{ return real.GetBoolean(FRONT(c)->c, vr, n, v); }
+FORWARD(GetBoolean, READABLE, (f->c, vr, n, v))
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[])
-{ return real.GetString(FRONT(c)->c, vr, n, v); }
+FORWARD(GetString, READABLE, (f->c, vr, n, v))
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[])
-{ return real.SetInteger(FRONT(c)->c, vr, n, v); }
+FORWARD(SetInteger, SETTABLE, (f->c, vr, n, v))
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[])
-{ return real.SetBoolean(FRONT(c)->c, vr, n, v); }
+FORWARD(SetBoolean, SETTABLE, (f->c, vr, n, v))
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[])
-{ return real.SetString(FRONT(c)->c, vr, n, v); }
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s) { return real.GetFMUstate(FRONT(c)->c, s); }
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) { return real.SetFMUstate(FRONT(c)->c, s); }
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* s) { return real.FreeFMUstate(FRONT(c)->c, s); }
+FORWARD(SetString, SETTABLE, (f->c, vr, n, v))
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s)
+FORWARD(GetFMUstate, ANY_STATE, (f->c, s))
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* s)
+FORWARD(FreeFMUstate, ANY_STATE, (f->c, s))
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t* n)
-{ return real.SerializedFMUstateSize(FRONT(c)->c, s, n); }
+FORWARD(SerializedFMUstateSize, ANY_STATE, (f->c, s, n))
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n)
-{ return real.SerializeFMUstate(FRONT(c)->c, s, b, n); }
+FORWARD(SerializeFMUstate, ANY_STATE, (f->c, s, b, n))
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate* s)
-{ return real.DeSerializeFMUstate(FRONT(c)->c, b, n, s); }
+FORWARD(DeSerializeFMUstate, ANY_STATE, (f->c, b, n, s))
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
                                         const fmi2ValueReference z[], size_t nz, const fmi2Real du[], fmi2Real dz[])
-{ return real.GetDirectionalDerivative(FRONT(c)->c, u, nu, z, nz, du, dz); }
+FORWARD(GetDirectionalDerivative, READABLE, (f->c, u, nu, z, nz, du, dz))
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                        const fmi2Integer order[], const fmi2Real v[])
-{ return real.SetRealInputDerivatives(FRONT(c)->c, vr, n, order, v); }
+FORWARD(SetRealInputDerivatives, SETTABLE, (f->c, vr, n, order, v))
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                         const fmi2Integer order[], fmi2Real v[])
-{ return real.GetRealOutputDerivatives(FRONT(c)->c, vr, n, order, v); }
-fmi2Status fmi2CancelStep(fmi2Component c) { return real.CancelStep(FRONT(c)->c); }
+FORWARD(GetRealOutputDerivatives, STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR_STATE, (f->c, vr, n, order, v))
+fmi2Status fmi2CancelStep(fmi2Component c)
+FORWARD(CancelStep, ANY_STATE, (f->c))
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status* v)
-{ return real.GetStatus(FRONT(c)->c, s, v); }
+FORWARD(GetStatus, ANY_STATE, (f->c, s, v))
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer* v)
-{ return real.GetIntegerStatus(FRONT(c)->c, s, v); }
+FORWARD(GetIntegerStatus, ANY_STATE, (f->c, s, v))
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String* v)
-{ return real.GetStringStatus(FRONT(c)->c, s, v); }
+FORWARD(GetStringStatus, ANY_STATE, (f->c, s, v))

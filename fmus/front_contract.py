@@ -1,0 +1,82 @@
+"""The contract between the FMU's C front (front/fmi2_front.c), the glue (glue.py) and pythonfmu.
+
+Python side of it, in one place: the glue uses it at run time, ``front.py`` checks it at build
+time (:func:`check`), and the C front's ``#define``s repeat these names (a test compares them).
+
+- **Handover**: each slave the glue makes is left, as a weak reference, in the attribute
+  ``last`` of the module :data:`HANDOVER_MODULE`; after pythonfmu's fmi2Instantiate (or
+  fmi2Reset) returns, the front takes it if its ``instance_name`` and ``resources`` are this
+  instance's and its :data:`PROTOCOL_ATTRIBUTE` is :data:`PROTOCOL`, and sets ``last`` to None.
+- **Attachment**: the front then gives the slave a list in :data:`REFUSALS_ATTRIBUTE`.
+- **Refusal**: a slave refuses a call (a step it cannot take, a fixed parameter set during the
+  run) with :func:`refuse`: with a front attached the reason goes into that list, the call
+  returns normally, and the front answers fmi2Error with the reason logged under the category
+  :data:`ERROR_CATEGORY`; without a front :func:`refuse` says so (False) and the caller keeps
+  pythonfmu's behaviour (a raise is fmi2Fatal; ``do_step`` returning False is fmi2Discard).
+- **pythonfmu's private names** the front relies on: :data:`PRIVATE_NAMES` (the slave's log
+  queue and the fields of its entries), for :data:`PYTHONFMU_VERSION` only.
+- **Errors the master reads**: messages the front itself logs (refusals, calls in the wrong
+  FMI state) are the plain reason, status fmi2Error, category :data:`ERROR_CATEGORY`; Python
+  errors are fmi2Fatal with pythonfmu's own text ("Fatal py exception encountered: ...").
+"""
+
+#: The module through which the front takes the slave just made.
+HANDOVER_MODULE = "triwheel_fmi_front"
+#: The slave's class attribute naming the protocol version it speaks.
+PROTOCOL_ATTRIBUTE = "fmi_front_protocol"
+#: 2: refusals through REFUSALS_ATTRIBUTE (1: handover only).
+PROTOCOL = 2
+#: The list the front attaches to a slave it took; refusal reasons are appended to it.
+REFUSALS_ATTRIBUTE = "fmi_front_refusals"
+#: The FMI 2.0 log category of the front's own error messages.
+ERROR_CATEGORY = "logStatusError"
+#: The pythonfmu release whose private names the front reads.
+PYTHONFMU_VERSION = "0.7.0"
+#: (object, attribute) pairs of pythonfmu's that the front reads and that pythonfmu does not document.
+PRIVATE_NAMES = (("pythonfmu.fmi2slave.Fmi2Slave", "_get_log_queue"),
+                 ("pythonfmu.logmsg.LogMsg", "msg"), ("pythonfmu.logmsg.LogMsg", "category"),
+                 ("pythonfmu.logmsg.LogMsg", "status"))
+#: The library pythonfmu exports beside the FMI functions, which the front calls at exit.
+FINALIZE_SYMBOL = "finalizePythonInterpreter"
+
+
+def front_attached(slave) -> bool:
+    """True if a C front took ``slave`` (it has the refusal list)."""
+    return isinstance(getattr(slave, REFUSALS_ATTRIBUTE, None), list)
+
+
+def refuse(slave, reason: str) -> bool:
+    """Refuse the current FMI call with ``reason``: True if the front will answer fmi2Error with it,
+    False if there is no front (the caller then keeps pythonfmu's behaviour)."""
+    refusals = getattr(slave, REFUSALS_ATTRIBUTE, None)
+    if not isinstance(refusals, list):
+        return False
+    refusals.append(str(reason))
+    return True
+
+
+def _resolve(dotted: str):
+    import importlib
+    module, _, name = dotted.rpartition(".")
+    return getattr(importlib.import_module(module), name)
+
+
+def check() -> str:
+    """'' if the installed pythonfmu is the one the front was written for, else why not."""
+    try:
+        import pythonfmu
+    except ImportError as exc:
+        return f"pythonfmu cannot be imported ({exc})"
+    if pythonfmu.__version__ != PYTHONFMU_VERSION:
+        return (f"the C front reads private names of pythonfmu {PYTHONFMU_VERSION}; "
+                f"this is pythonfmu {pythonfmu.__version__}")
+    for owner, attribute in PRIVATE_NAMES:
+        try:
+            obj = _resolve(owner)
+        except (ImportError, AttributeError):
+            return f"pythonfmu {pythonfmu.__version__} has no {owner}"
+        if owner.endswith("LogMsg"):
+            obj = obj(0, "", "")                       # the fields are set by the constructor
+        if not hasattr(obj, attribute):
+            return f"pythonfmu {pythonfmu.__version__}: {owner} has no {attribute}"
+    return ""
