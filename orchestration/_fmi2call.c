@@ -11,9 +11,12 @@
  *   calls.set_real(refs, values)            # values: a sequence of floats, as many as refs
  *   calls.get_real(refs, None) -> list      # the second argument is unused (one call shape)
  *   calls.do_step(t, h)
+ *   calls.close()                           # before the instance is freed: later calls raise
  *
  * A status above fmi2Warning raises StatusError(status). keep_gil: call without releasing the
- * GIL (Python-hosted FMUs, as ctypes.PyDLL), and raise a Python error the FMU left set.
+ * GIL (Python-hosted FMUs, as ctypes.PyDLL), and raise a Python error the FMU left set. The
+ * function pointers are only valid while the FMU's library and instance live: the owner calls
+ * close() before freeing them, after which every call raises RuntimeError naming the call.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -55,6 +58,7 @@ typedef struct {
     DoStepFn do_step;
     void* component;
     int keep_gil;
+    int closed;                       /* close() was called: the pointers are gone */
     Py_ssize_t n_refs;
     Refs* refs;
 } Calls;
@@ -92,13 +96,25 @@ static void Calls_dealloc(Calls* self)
     Py_TYPE(self)->tp_free((PyObject*)self);
 }
 
-/* The handle's Refs, or NULL with an error set. */
-static Refs* handle(Calls* self, PyObject* obj)
+/* 1 if the calls can be made, else 0 with RuntimeError set naming the call. */
+static int usable(Calls* self, const char* call)
 {
+    if (self->closed) {
+        PyErr_Format(PyExc_RuntimeError, "%s called after the FMU instance was freed (Calls.close)", call);
+        return 0;
+    }
     if (!self->component) {
         PyErr_SetString(PyExc_RuntimeError, "Calls: not initialised");
-        return NULL;
+        return 0;
     }
+    return 1;
+}
+
+/* The handle's Refs, or NULL with an error set. */
+static Refs* handle(Calls* self, PyObject* obj, const char* call)
+{
+    if (!usable(self, call))
+        return NULL;
     Py_ssize_t i = PyLong_AsSsize_t(obj);
     if (i < 0 || i >= self->n_refs) {
         if (!PyErr_Occurred())
@@ -162,7 +178,7 @@ static PyObject* Calls_set_real(Calls* self, PyObject* const* args, Py_ssize_t n
         PyErr_SetString(PyExc_TypeError, "Calls.set_real(refs, values)");
         return NULL;
     }
-    Refs* r = handle(self, args[0]);
+    Refs* r = handle(self, args[0], "fmi2SetReal");
     if (!r)
         return NULL;
     PyObject* fast = PySequence_Fast(args[1], "Calls.set_real: values must be a sequence");
@@ -194,7 +210,7 @@ static PyObject* Calls_get_real(Calls* self, PyObject* const* args, Py_ssize_t n
         PyErr_SetString(PyExc_TypeError, "Calls.get_real(refs[, unused])");
         return NULL;
     }
-    Refs* r = handle(self, args[0]);
+    Refs* r = handle(self, args[0], "fmi2GetReal");
     if (!r)
         return NULL;
     int status;
@@ -221,10 +237,8 @@ static PyObject* Calls_do_step(Calls* self, PyObject* const* args, Py_ssize_t na
         PyErr_SetString(PyExc_TypeError, "Calls.do_step(t, h)");
         return NULL;
     }
-    if (!self->component) {
-        PyErr_SetString(PyExc_RuntimeError, "Calls: not initialised");
+    if (!usable(self, "fmi2DoStep"))
         return NULL;
-    }
     double t = PyFloat_AsDouble(args[0]);
     if (t == -1.0 && PyErr_Occurred())
         return NULL;
@@ -236,7 +250,19 @@ static PyObject* Calls_do_step(Calls* self, PyObject* const* args, Py_ssize_t na
     return outcome(self, status);
 }
 
+static PyObject* Calls_close(Calls* self, PyObject* unused)
+{
+    (void)unused;
+    self->closed = 1;
+    self->set_real = NULL;
+    self->get_real = NULL;
+    self->do_step = NULL;
+    self->component = NULL;
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef Calls_methods[] = {
+    {"close", (PyCFunction)Calls_close, METH_NOARGS, "Forget the FMU's functions: later calls raise."},
     {"refs", (PyCFunction)Calls_refs, METH_O, "A handle for a list of value references."},
     {"set_real", (PyCFunction)(void (*)(void))Calls_set_real, METH_FASTCALL, "fmi2SetReal(refs, values)."},
     {"get_real", (PyCFunction)(void (*)(void))Calls_get_real, METH_FASTCALL, "fmi2GetReal(refs) as a list."},

@@ -206,6 +206,11 @@ def _input_part(value_references) -> tuple:
             (ctypes.c_double * max(1, n))(), struct.Struct(f"{n}d").pack_into)
 
 
+def _freed(*args):
+    """Stands for an FMI function of a freed instance (its library may be unloaded)."""
+    raise RuntimeError("called after the FMU instance was freed")
+
+
 _ROUTES = {}
 _ROUTE_IDS = itertools.count(1)
 _ROUTING_LOGGER = fmi2CallbackLoggerTYPE(_route_message)
@@ -440,6 +445,9 @@ class FmuSlave:
         if not getattr(self, "_alive", False):
             return
         self._alive = False
+        if getattr(self, "_native", None) is not None:
+            self._native.close()                 # its function pointers die with the instance
+        self._set_real = self._get_real = self._do_step = _freed   # the ctypes ones too
         try:
             if not self._fatal:
                 try:

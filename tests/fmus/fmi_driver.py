@@ -1,7 +1,26 @@
 """A minimal fmpy driver for tests: one FMU instance with name-based set/get."""
 
 from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
+
+
+def _collecting_callbacks(messages):
+    """FMI callbacks whose logger appends to ``messages`` (fmpy's logger proxy is one per process:
+    the master's message routing, reused here, tells the instances apart)."""
+    import ctypes
+    from fmpy.fmi2 import defaultCallbacks, fmi2CallbackFunctions
+    from fmpy.logging import addLoggerProxy
+    from triwheel.orchestration import fmu_slave
+    route = next(fmu_slave._ROUTE_IDS)
+    fmu_slave._ROUTES[route] = messages
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmu_slave._ROUTING_LOGGER
+    callbacks.allocateMemory = defaultCallbacks.allocateMemory
+    callbacks.freeMemory = defaultCallbacks.freeMemory
+    callbacks.componentEnvironment = ctypes.c_void_p(route)
+    addLoggerProxy(ctypes.byref(callbacks))
+    return callbacks
 
 
 class Driven:
@@ -13,7 +32,8 @@ class Driven:
         self.dir = extract(str(path))
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance)
-        self.fmu.instantiate(loggingOn=True)
+        self.messages = []                # (status, text) of every message the FMU logs
+        self.fmu.instantiate(callbacks=_collecting_callbacks(self.messages), loggingOn=True)
         for name, value in (parameters or {}).items():
             self.set(name, value)
         if init:
@@ -26,6 +46,12 @@ class Driven:
         {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "Boolean": self.fmu.setBoolean,
          "String": self.fmu.setString}[v.type]([v.valueReference], [value])
 
+    def errors(self) -> str:
+        """The error messages logged since the last call of this method."""
+        text = "\n".join(m for status, m in self.messages if status == "error")
+        self.messages.clear()
+        return text
+
     def get(self, names):
         return self.fmu.getReal([self.vars[n].valueReference for n in names])
 
@@ -33,7 +59,10 @@ class Driven:
         self.fmu.setReal([self.vars[n].valueReference for n in names], list(values))
 
     def close(self):
-        self.fmu.terminate()
+        try:
+            self.fmu.terminate()
+        except FMICallException:          # not allowed in the instance's state (e.g. after fmi2Error)
+            pass
         self.fmu.fmi2FreeInstance(self.fmu.component)
         self.fmu.dll.finalizePythonInterpreter()
         self.fmu.freeLibrary()

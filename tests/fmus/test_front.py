@@ -2,22 +2,28 @@
 
 import math
 import os
+import re
+import shutil
 import sys
 import zipfile
+from pathlib import Path
 
 import pytest
+from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
 
 from triwheel.fmus import front
 from triwheel.fmus.build import FMUS, build_fmu
-from triwheel.fmus.glue import HANDOVER_MODULE
+from triwheel.fmus.front_contract import HANDOVER_MODULE
 from triwheel.orchestration.fmu_slave import _input_part
 
-from .fmi_driver import Driven
+from .fmi_driver import Driven, _collecting_callbacks
 
 pytestmark = pytest.mark.fmu
 PLANT = next(s for s in FMUS if s.model == "Plant")
 FMI2_LAST_SUCCESSFUL_TIME, FMI2_TERMINATED = 2, 3          # fmi2StatusKind
+FMI2_DISCARD, FMI2_ERROR, FMI2_FATAL = 2, 3, 4             # fmi2Status
 
 
 @pytest.fixture(scope="module")
@@ -81,19 +87,25 @@ def test_the_front_gives_the_same_values_as_pythonfmu_alone(fmu_dir, plant_witho
     assert runs[0] == runs[1]          # the same Python code on the same floats: bit for bit
 
 
-def test_the_front_reports_step_status_as_pythonfmu_does(fmu_dir, needs_front):
-    fmu = Driven(fmu_dir / "Plant.fmu", "status")
-    for k in range(3):
-        fmu.fmu.doStep(k * 1e-3, 1e-3)
-    assert fmu.fmu.getRealStatus(FMI2_LAST_SUCCESSFUL_TIME) == 3e-3
-    assert fmu.fmu.getBooleanStatus(FMI2_TERMINATED) == 0
-    fmu.set_many(["tau1"], [math.nan])
-    with pytest.raises(FMICallException) as info:
-        fmu.fmu.doStep(3e-3, 1e-3)
-    assert info.value.status == 2                                  # fmi2Discard
-    assert fmu.fmu.getRealStatus(FMI2_LAST_SUCCESSFUL_TIME) == 3e-3
-    assert fmu.fmu.getBooleanStatus(FMI2_TERMINATED) == 1
-    fmu.close()
+def test_a_refused_step_is_fmi2error_with_front_and_discard_without(fmu_dir, plant_without_front, needs_front):
+    statuses = {}
+    for label, path in (("front", fmu_dir / "Plant.fmu"), ("alone", plant_without_front)):
+        fmu = Driven(path, "status")
+        for k in range(3):
+            fmu.fmu.doStep(k * 1e-3, 1e-3)
+        assert fmu.fmu.getRealStatus(FMI2_LAST_SUCCESSFUL_TIME) == 3e-3
+        assert fmu.fmu.getBooleanStatus(FMI2_TERMINATED) == 0
+        fmu.set_many(["tau1"], [math.nan])
+        fmu.errors()
+        with pytest.raises(FMICallException) as info:
+            fmu.fmu.doStep(3e-3, 1e-3)
+        statuses[label] = info.value.status
+        assert fmu.errors() == "Plant: input tau1 = nan is not finite"    # the reason, logged once either way
+        assert fmu.fmu.getRealStatus(FMI2_LAST_SUCCESSFUL_TIME) == 3e-3
+        if label == "alone":                   # pythonfmu: fmi2Discard, and the FMU "wants to terminate"
+            assert fmu.fmu.getBooleanStatus(FMI2_TERMINATED) == 1
+        fmu.close()
+    assert statuses == {"front": FMI2_ERROR, "alone": FMI2_DISCARD}
 
 
 def test_a_python_error_on_the_fast_path_is_fatal_with_its_message(fmu_dir, needs_front):
@@ -109,8 +121,8 @@ def test_a_python_error_on_the_fast_path_is_fatal_with_its_message(fmu_dir, need
     with pytest.raises(SimulationError, match=fatal):
         slave.set_some_inputs((0,), [1.0])
     assert slave._fatal                                            # fmi2Fatal, as pythonfmu reports a raise
-    with pytest.raises(SimulationError, match="fmi2DoStep"):      # and the instance stays dead
-        slave.do_step(1e-3, 1e-3)
+    with pytest.raises(SimulationError, match="fmi2DoStep is not allowed in the state fatal"):
+        slave.do_step(1e-3, 1e-3)                                  # and the instance stays dead
     slave.terminate()
 
 
@@ -133,3 +145,79 @@ def test_after_fmi2reset_the_front_serves_the_new_slave(fmu_dir, needs_front):
     fmu.fmu.exitInitializationMode()
     assert drive(fmu) == expected                      # from the start again: the same values
     fmu.close()
+
+
+def test_calls_in_the_wrong_fmi_state_are_fmi2error_with_a_message(fmu_dir, needs_front):
+    fmu = Driven(fmu_dir / "Plant.fmu", "states", init=False)
+    fmu.fmu.setupExperiment(startTime=0.0)
+    fmu.fmu.enterInitializationMode()
+    fmu.errors()
+    with pytest.raises(FMICallException) as info:
+        fmu.fmu.doStep(0.0, 1e-3)                    # before fmi2ExitInitializationMode
+    assert info.value.status == FMI2_ERROR
+    assert "fmi2DoStep is not allowed in the state initialization mode" in fmu.errors()
+    with pytest.raises(FMICallException):            # fmi2Error leads to the error state (FMI 2.0) ...
+        fmu.fmu.exitInitializationMode()
+    assert "fmi2ExitInitializationMode is not allowed in the state error" in fmu.errors()
+    fmu.fmu.reset()                                  # ... which fmi2Reset leaves
+    fmu.fmu.setupExperiment(startTime=0.0)
+    fmu.fmu.enterInitializationMode()
+    fmu.fmu.exitInitializationMode()
+    fmu.fmu.doStep(0.0, 1e-3)
+    fmu.fmu.terminate()
+    with pytest.raises(FMICallException) as info:
+        fmu.set_many(["tau1"], [1.0])                # after fmi2Terminate
+    assert info.value.status == FMI2_ERROR
+    assert "fmi2SetReal is not allowed in the state terminated" in fmu.errors()
+    assert fmu.get(["x_r"])[0] > -1.0                # reading stays allowed
+    fmu.fmu.fmi2FreeInstance(fmu.fmu.component)       # and freeing: no crash
+    fmu.fmu.dll.finalizePythonInterpreter()
+    fmu.fmu.freeLibrary()
+
+
+def test_a_fixed_parameter_set_during_the_run_is_refused(fmu_dir, plant_without_front, needs_front):
+    fmu = Driven(fmu_dir / "Plant.fmu", "fixed")
+    fmu.errors()
+    with pytest.raises(FMICallException) as info:
+        fmu.set("m_p", 12.0)
+    assert info.value.status == FMI2_ERROR
+    assert "parameter m_p is fixed: it can only be set before initialization ends" in fmu.errors()
+    fmu.close()
+    alone = Driven(plant_without_front, "fixed")     # pythonfmu alone has no fmi2Error: a raise is fmi2Fatal
+    with pytest.raises(FMICallException) as info:
+        alone.set("m_p", 12.0)
+    assert info.value.status == FMI2_FATAL
+    alone.fmu.freeLibrary()                          # pythonfmu's instance must not be freed after fmi2Fatal
+
+
+def test_any_number_of_log_categories_filters_the_fronts_messages(fmu_dir, needs_front):
+    fmu = Driven(fmu_dir / "Plant.fmu", "categories")
+    # 40 categories, the one of the front's errors last (the front kept only the first 16 before)
+    many = [f"category{i}" for i in range(39)] + ["logStatusError"]
+    fmu.fmu.setDebugLogging(True, many)
+    with pytest.raises(FMICallException):
+        fmu.set("m_p", 1.0)
+    assert "parameter m_p is fixed" in fmu.errors()
+    fmu.fmu.reset()
+    fmu.fmu.setDebugLogging(True, ["logAll"])       # a filter that keeps only another category
+    fmu.fmu.setupExperiment(startTime=0.0)
+    fmu.fmu.enterInitializationMode()
+    fmu.fmu.exitInitializationMode()
+    with pytest.raises(FMICallException):
+        fmu.set("m_p", 1.0)
+    assert fmu.errors() == ""
+    fmu.close()
+
+
+def test_a_missing_resources_folder_is_an_error_at_instantiate(fmu_dir, needs_front, tmp_path):
+    folder = extract(str(fmu_dir / "Plant.fmu"), str(tmp_path / "plant"))
+    shutil.rmtree(Path(folder) / "resources")
+    guid = read_model_description(str(fmu_dir / "Plant.fmu")).guid
+    fmu = FMU2Slave(guid=guid, unzipDirectory=folder, modelIdentifier="Plant", instanceName="nores")
+    messages = []
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        fmu.instantiate(callbacks=_collecting_callbacks(messages), loggingOn=True)   # pythonfmu alone: SIGSEGV
+    assert len(messages) == 1 and messages[0][0] == "error"
+    assert re.fullmatch(r"the resource folder .*/plant/resources \(from file://.*\) does not exist or has no "
+                        r"slavemodule.txt", messages[0][1])
+    fmu.freeLibrary()

@@ -63,3 +63,23 @@ def test_the_extension_checks_its_arguments(fmu_dir, native, monkeypatch):
     with pytest.raises(RuntimeError, match="not initialised"):
         native.Calls.__new__(native.Calls).do_step(0.0, 1e-3)
     slave.terminate()
+
+
+@pytest.mark.parametrize("ctypes_calls", ["0", "1"])
+def test_a_call_after_terminate_raises_naming_the_call(fmu_dir, monkeypatch, ctypes_calls):
+    from triwheel.orchestration.errors import SimulationError
+    monkeypatch.setenv(fmu_slave.CTYPES_VARIABLE, ctypes_calls)
+    slave = FmuSlave("Plant", fmu_dir / "Plant.fmu", {})
+    slave.bind(["tau1", "tau2"], ["x_r"])
+    slave.initialize(0.0)
+    slave.do_step(0.0, 1e-3)
+    native = slave._native
+    slave.terminate()                       # the instance is freed and its library unloaded
+    for call, make in (("fmi2DoStep", lambda: slave.do_step(1e-3, 1e-3)),
+                       ("fmi2SetReal", lambda: slave.set_inputs([1.0, 2.0])),
+                       ("fmi2GetReal", slave.get_outputs)):
+        with pytest.raises(SimulationError, match=rf"{call} failed .*after the FMU instance was freed"):
+            make()                          # before: a call through a dangling pointer (SIGSEGV)
+    if native is not None:                  # the extension itself refuses, whoever holds it
+        with pytest.raises(RuntimeError, match="fmi2DoStep called after the FMU instance was freed"):
+            native.do_step(0.0, 1e-3)
