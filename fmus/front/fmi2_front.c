@@ -82,7 +82,9 @@ enum {
     ERROR_STATE = 32, FATAL_STATE = 64,
 };
 #define ANY_STATE (INSTANTIATED | INITIALIZATION_MODE | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR_STATE)
-#define READABLE (INITIALIZATION_MODE | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR_STATE)
+/* FMI 2.0 allows reading from initialization mode on; the front also answers in the instantiated
+ * state, where the values are the start values (hosts read parameters there, triwheel's among them) */
+#define READABLE (INSTANTIATED | INITIALIZATION_MODE | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR_STATE)
 #define SETTABLE (INSTANTIATED | INITIALIZATION_MODE | STEP_COMPLETE)
 
 static const char* state_name(int state)
@@ -479,22 +481,19 @@ static int is_folder_with_slave(const char* path)
     return ok;
 }
 
-static int valid_utf8(const unsigned char* s)
+static int ascii(const char* s)
 {
-    while (*s) {
-        int extra = *s < 0x80 ? 0 : (*s >> 5) == 6 ? 1 : (*s >> 4) == 14 ? 2 : (*s >> 3) == 30 ? 3 : -1;
-        if (extra < 0)
+    for (; *s; s++)
+        if ((unsigned char)*s >= 0x80)
             return 0;
-        for (s++; extra > 0; extra--, s++)
-            if ((*s >> 6) != 2)
-                return 0;
-    }
     return 1;
 }
 
-/* The resource folder for pythonfmu, which turns "%20" into a space, drops "file://" and needs
- * UTF-8: the decoded path itself where pythonfmu leaves it unchanged, else /proc/self/fd/N of the
- * folder opened here (kept open in f->resources_fd). NULL with why set if there is no such folder. */
+/* The resource folder for pythonfmu, which turns "%20" into a space and drops "file://", and
+ * whose Python, started by pythonfmu in a C host, decodes file names as ASCII (an embedded
+ * interpreter in the C locale): the decoded path itself where it is ASCII and pythonfmu leaves it
+ * unchanged, else /proc/self/fd/N of the folder opened here (kept open in f->resources_fd).
+ * NULL with why set if there is no such folder. */
 static char* resource_folder(Front* f, const char* uri, char* why, size_t n_why)
 {
     if (!uri || !*uri) {
@@ -517,7 +516,7 @@ static char* resource_folder(Front* f, const char* uri, char* why, size_t n_why)
             return NULL;
         }
     }
-    if (valid_utf8((const unsigned char*)path) && !strstr(path, "%20") && !strstr(path, "file://"))
+    if (ascii(path) && !strstr(path, "%20") && !strstr(path, "file://"))
         return path;
     f->resources_fd = open(path, O_PATH | O_DIRECTORY | O_CLOEXEC);
     if (f->resources_fd < 0) {

@@ -9,6 +9,7 @@ from fmpy.validation import validate_fmu
 
 from triwheel.components import DynamicController, KinematicCompensator, Plant
 from triwheel.components.configure import PARAMETERS
+from triwheel.fmus import front
 from triwheel.fmus.build import FMUS, build_all
 from triwheel.orchestration import Master, section_v_system
 from triwheel.orchestration.inprocess import InProcessSlave
@@ -227,8 +228,9 @@ def test_a_fixed_parameter_cannot_change_during_the_run(fmu_dir):
     vr = slave.variables["m_p"].valueReference
     with pytest.raises(FMICallException) as info:
         slave.fmu.setReal([vr], [40.0])
-    assert info.value.status == 4                          # fmi2Fatal (pythonfmu 0.7.0 has no fmi2Error)
+    # fmi2Error with the C front; pythonfmu 0.7.0 alone has no fmi2Error: fmi2Fatal
+    assert info.value.status == (4 if front.why_not() else 3)
     assert any("parameter m_p is fixed: it can only be set before initialization ends (got 40.0" in m
                for _, m in slave.messages), slave.messages
-    slave._fatal = True                                    # the instance must not be freed after fmi2Fatal
+    slave._fatal = bool(front.why_not())                   # pythonfmu alone: not to be freed after fmi2Fatal
     slave.terminate()

@@ -13,8 +13,8 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
-from triwheel.fmus import front
-from triwheel.fmus.build import FMUS, build_fmu
+from triwheel.fmus import front, front_contract
+from triwheel.fmus.build import FMUS, build_digest, build_fmu, up_to_date
 from triwheel.fmus.front_contract import HANDOVER_MODULE
 from triwheel.orchestration.fmu_slave import _input_part
 
@@ -221,3 +221,36 @@ def test_a_missing_resources_folder_is_an_error_at_instantiate(fmu_dir, needs_fr
     assert re.fullmatch(r"the resource folder .*/plant/resources \(from file://.*\) does not exist or has no "
                         r"slavemodule.txt", messages[0][1])
     fmu.freeLibrary()
+
+
+def test_fmus_with_and_without_the_front_differ_in_guid_and_digest(fmu_dir, plant_without_front, needs_front,
+                                                                   monkeypatch):
+    guids = {read_model_description(str(p)).guid for p in (fmu_dir / "Plant.fmu", plant_without_front)}
+    assert len(guids) == 2
+    assert build_digest(True) != build_digest(False)
+    assert up_to_date(fmu_dir)
+    monkeypatch.setenv(front.DISABLE_VARIABLE, "1")
+    assert not up_to_date(fmu_dir)                   # the cache tells the two builds apart
+
+
+def test_the_c_front_repeats_the_contracts_names():
+    source = front.SOURCE.read_text()
+    for name, value in (("HANDOVER_MODULE", f'"{front_contract.HANDOVER_MODULE}"'),
+                        ("PROTOCOL_ATTRIBUTE", f'"{front_contract.PROTOCOL_ATTRIBUTE}"'),
+                        ("PROTOCOL", f"{front_contract.PROTOCOL}L"),
+                        ("REFUSALS_ATTRIBUTE", f'"{front_contract.REFUSALS_ATTRIBUTE}"'),
+                        ("ERROR_CATEGORY", f'"{front_contract.ERROR_CATEGORY}"'),
+                        ("FINALIZE_SYMBOL", f'"{front_contract.FINALIZE_SYMBOL}"')):
+        assert re.search(rf"^#define {name} {re.escape(value)}$", source, re.M), name
+
+
+def test_the_build_checks_pythonfmus_version_and_private_names(monkeypatch):
+    import pythonfmu
+    from pythonfmu.fmi2slave import Fmi2Slave
+    assert front_contract.check() == ""
+    monkeypatch.setattr(pythonfmu, "__version__", "0.8.0")
+    assert front_contract.check() == ("the C front reads private names of pythonfmu 0.7.0; this is pythonfmu 0.8.0")
+    assert front.why_not() == front_contract.check()    # so the FMU is built without the front, saying why
+    monkeypatch.setattr(pythonfmu, "__version__", front_contract.PYTHONFMU_VERSION)
+    monkeypatch.delattr(Fmi2Slave, "_get_log_queue")
+    assert front_contract.check() == "pythonfmu 0.7.0: pythonfmu.fmi2slave.Fmi2Slave has no _get_log_queue"

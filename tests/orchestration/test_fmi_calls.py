@@ -44,7 +44,7 @@ def test_both_ways_name_the_failing_call(fmu_dir, monkeypatch, ctypes_calls):
     assert slave.get_outputs()[0] > 0.0                    # it drove forwards
     slave.set_some_inputs((1,), [float("nan")])
     with pytest.raises(SimulationError, match=r"Plant: fmi2DoStep failed at t = 0.001 s: .*tau2 = nan"):
-        slave.do_step(1e-3, 1e-3)                           # fmi2Discard, with the FMU's message
+        slave.do_step(1e-3, 1e-3)           # fmi2Error (fmi2Discard without the C front), with its message
     slave.terminate()
 
 

@@ -1,6 +1,6 @@
 /* A generic FMI 2.0 co-simulation importer in C: the non-Python host of the portability tests.
  *
- *   fmi_host [--generic] [--reverse-free] [--dlclose] FMU [FMU ...]
+ *   fmi_host [--generic] [--reverse-free] [--dlclose] [--log] FMU [FMU ...]
  *   FMU = BINARY GUID RESOURCE_URI STEP N_STEPS N_IN {VR VALUE} N_OUT {VR}
  *
  * Loads each BINARY (binaries/linux64/<id>.so of an extracted FMU) with dlopen(RTLD_NOW) and
@@ -13,7 +13,7 @@
  * the binary exports it, as triwheel's own master does. --generic behaves like a host that
  * knows nothing of pythonfmu (fmusim, the FMU Compliance Checker): it never calls it.
  * --dlclose closes each library after its instance is freed, before the process exits (as
- * fmusim does). Exit 2: usage, 3: dlopen failed, 4: a missing function, 5: instantiation
+ * fmusim does). --log instantiates with loggingOn (messages to stderr). Exit 2: usage, 3: dlopen failed, 4: a missing function, 5: instantiation
  * failed, 6: an FMI call failed.
  */
 #include <dlfcn.h>
@@ -132,7 +132,7 @@ static int run(Fmu* f)
 
 int main(int argc, char** argv)
 {
-    int generic = 0, reverse_free = 0, close_libs = 0, a = 1, n = 0;
+    int generic = 0, reverse_free = 0, close_libs = 0, logging = 0, a = 1, n = 0;
     for (; a < argc && strncmp(argv[a], "--", 2) == 0; ++a) {
         if (strcmp(argv[a], "--generic") == 0)
             generic = 1;
@@ -140,6 +140,8 @@ int main(int argc, char** argv)
             reverse_free = 1;
         else if (strcmp(argv[a], "--dlclose") == 0)
             close_libs = 1;
+        else if (strcmp(argv[a], "--log") == 0)
+            logging = 1;
         else
             break;
     }
@@ -147,7 +149,7 @@ int main(int argc, char** argv)
     while (a < argc && n < MAX_FMUS && parse(&fmus[n], argc, argv, &a))
         ++n;
     if (n == 0 || a != argc) {
-        fprintf(stderr, "usage: fmi_host [--generic] [--reverse-free] [--dlclose] "
+        fprintf(stderr, "usage: fmi_host [--generic] [--reverse-free] [--dlclose] [--log] "
                         "{BINARY GUID RESOURCE_URI STEP N_STEPS N_IN {VR VALUE} N_OUT {VR}}...\n");
         return 2;
     }
@@ -158,7 +160,7 @@ int main(int argc, char** argv)
             return rc;
         char name[32];
         snprintf(name, sizeof name, "host%d", i);
-        f->c = f->instantiate(name, fmi2CoSimulation, f->guid, f->uri, &callbacks, fmi2False, fmi2False);
+        f->c = f->instantiate(name, fmi2CoSimulation, f->guid, f->uri, &callbacks, fmi2False, logging ? fmi2True : fmi2False);
         if (!f->c) {
             fprintf(stderr, "fmi_host: fmi2Instantiate of %s failed\n", f->binary);
             return 5;

@@ -12,8 +12,9 @@ from pathlib import Path
 HOST_SOURCE = Path(__file__).with_name("fmi_host.c")
 #: Environment variable with which CI turns "skip: system package missing" into a failure.
 REQUIRE_VARIABLE = "TRIWHEEL_REQUIRE_SYSTEM_PACKAGES"
-#: Simulated time of one host run, per FMU (seconds): 1 s, at the FMU's own step.
-RUN_TIME = 1.0
+#: Simulated time of one host run, per FMU (seconds), at the FMU's own step: two compensator
+#: samples; the exit crash does not depend on it (it happens after the results).
+RUN_TIME = 0.2
 #: Constant inputs of one host run (the others stay at their start values).
 INPUTS = {"Plant": {"tau1": 5.0, "tau2": 0.5}, "DynamicController": {}, "KinematicCompensator": {}}
 
@@ -50,7 +51,7 @@ def extract(fmu: Path, folder: Path) -> Path:
 
 
 def fmu_arguments(fmu: Path, folder: Path) -> list:
-    """One FMU's part of fmi_host's command line: 1 s at its own step, first two outputs printed."""
+    """One FMU's part of fmi_host's command line: RUN_TIME at its own step, first two outputs printed."""
     from fmpy import read_model_description
     md = read_model_description(str(fmu))
     model = md.coSimulation.modelIdentifier
