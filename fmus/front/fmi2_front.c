@@ -114,6 +114,7 @@ typedef struct {
     int state_before_error;           /* where fmi2SetFMUstate returns to from the error state */
     int pythonfmu_released;           /* pythonfmu released its Python objects (its fmi2Fatal): not freed again */
     int stepped;                      /* a fast doStep ran: the step status below is ours */
+    int stepped_once;                 /* the exit handler was registered after the first step */
     fmi2Real last_successful_time;
     int wants_to_terminate;
     /* the fast path: NULL slave means everything is forwarded */
@@ -824,8 +825,8 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
         f->last_successful_time = status == fmi2OK ? t + h : t;
     }
     PyGILState_Release(g);
-    if (f->stepped == 1 && status == fmi2OK) {
-        f->stepped = 2;                   /* the first step may have loaded modules */
+    if (!f->stepped_once && status == fmi2OK) {
+        f->stepped_once = 1;              /* the first step may have loaded modules */
         schedule_finalize(0);
     }
     return status;
