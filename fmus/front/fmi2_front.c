@@ -188,6 +188,8 @@ static void finalize_at_exit(void)
 static void register_exit_handler(void) { atexit(finalize_at_exit); }
 
 static void (*registration)(void);   /* the owner's register_exit_handler, once known */
+static int owner;                     /* this front's pythonfmu started Python */
+static int live;                      /* this front's instances not yet freed */
 
 /* Register the owner's exit handler again (GIL held if gil, for the first lookup). */
 static void schedule_finalize(int gil)
@@ -217,6 +219,7 @@ static void become_owner(void)
     Py_XDECREF(capsule);
     PyErr_Clear();
     registration = register_exit_handler;
+    owner = 1;
 }
 
 /* -- logging ------------------------------------------------------------------------------ */
@@ -654,6 +657,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     f->c = c;
+    live++;
     PyGILState_STATE g = PyGILState_Ensure();
     if (!python_was_running && !registration)
         become_owner();
@@ -675,6 +679,13 @@ void fmi2FreeInstance(fmi2Component c)
     if (!f->pythonfmu_released)
         real.FreeInstance(f->c);
     free_front(f);
+    /* Where pythonfmu did not start Python (a Python host, or another FMU's pythonfmu did), its
+     * finalizePythonInterpreter only joins its worker thread, which ended at once, and drops its
+     * static handle: done when the last instance goes, as a host that knows pythonfmu does. Left
+     * to pythonfmu's library destructor at exit, that corrupted the heap in 3 of 8 runs of a
+     * Python host. A later instantiate makes a new handle. */
+    if (--live == 0 && !owner && real.finalize)
+        real.finalize();
 }
 
 /* pythonfmu's extra export: the importer releases the interpreter handle before unloading */
