@@ -254,3 +254,26 @@ def test_the_build_checks_pythonfmus_version_and_private_names(monkeypatch):
     monkeypatch.setattr(pythonfmu, "__version__", front_contract.PYTHONFMU_VERSION)
     monkeypatch.delattr(Fmi2Slave, "_get_log_queue")
     assert front_contract.check() == "pythonfmu 0.7.0: pythonfmu.fmi2slave.Fmi2Slave has no _get_log_queue"
+
+
+def test_a_python_host_runs_the_fmu_from_a_folder_named_with_percent_hash_and_umlaut(fmu_dir, needs_front,
+                                                                                    tmp_path):
+    md = read_model_description(str(fmu_dir / "Plant.fmu"))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+
+    def drive(folder):
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu_dir / "Plant.fmu"), str(folder)),
+                        modelIdentifier="Plant", instanceName="odd")
+        fmu.instantiate()                           # pythonfmu alone: SIGSEGV (it decodes only %20)
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        fmu.setReal([vr["tau1"], vr["tau2"]], [5.0, 0.5])
+        for k in range(50):
+            fmu.doStep(k * 1e-3, 1e-3)
+        values = fmu.getReal([vr["x_r"], vr["y_r"]])
+        fmu.terminate()
+        fmu.freeInstance()
+        return values
+
+    assert drive(tmp_path / "Pl%ä nt #1") == drive(tmp_path / "plain")     # the same run, bit for bit
