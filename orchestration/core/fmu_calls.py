@@ -59,6 +59,11 @@ def _step_functions(fmu, md):
     return out
 
 
+def _freed(*args):
+    """Stands for an FMI function of a freed instance (its library may be unloaded)."""
+    raise RuntimeError("called after the FMU instance was freed")
+
+
 def _input_part(value_references) -> tuple:
     """(value references, count, buffer, packer) of one fmi2SetReal over these inputs, preallocated."""
     n = len(value_references)
@@ -112,7 +117,8 @@ class CtypesCalls:
         self._call("fmi2DoStep", self._step, ct, ch, fmi2True)
 
     def release(self) -> None:
-        """Nothing holds the library here (fmpy's FMU object does)."""
+        """The instance is about to be freed: a call after this raises instead of reaching it."""
+        self._set = self._get = self._step = _freed
 
 
 class NativeCalls:
@@ -164,10 +170,9 @@ class NativeCalls:
             self._failed("fmi2DoStep", exc, seen)
 
     def release(self) -> None:
-        """The library is about to go: calls after this must not reach it."""
-        release = getattr(self._calls, "release", None)
-        if release is not None:
-            release()
+        """The instance is about to be freed: the extension drops its function pointers, and a
+        call after this raises instead of reaching them."""
+        self._calls.close()
 
 
 def step_calls(fmu, md, in_vrs, out_vrs, messages, fail):

@@ -46,7 +46,7 @@ def test_both_ways_name_the_failing_call(fmu_dir, monkeypatch, ctypes_calls):
     assert slave.get_outputs()[0] > 0.0                    # it drove forwards
     slave.set_some_inputs((1,), [float("nan")])
     with pytest.raises(SimulationError, match=r"Plant: fmi2DoStep failed at t = 0.001 s: .*tau2 = nan"):
-        slave.do_step(1e-3, 1e-3)                           # fmi2Discard, with the FMU's message
+        slave.do_step(1e-3, 1e-3)           # fmi2Error (fmi2Discard without the C front), with its message
     slave.terminate()
 
 
@@ -65,3 +65,23 @@ def test_the_extension_checks_its_arguments(fmu_dir, native, monkeypatch):
     with pytest.raises(RuntimeError, match="not initialised"):
         native.Calls.__new__(native.Calls).do_step(0.0, 1e-3)
     slave.terminate()
+
+
+@pytest.mark.parametrize("ctypes_calls", ["0", "1"])
+def test_a_call_after_terminate_raises_naming_the_call(fmu_dir, monkeypatch, ctypes_calls):
+    from triwheel.orchestration.core.errors import SimulationError
+    monkeypatch.setenv(fmu_calls.CTYPES_VARIABLE, ctypes_calls)
+    slave = FmuSlave("Plant", fmu_dir / "Plant.fmu", {})
+    slave.bind(["tau1", "tau2"], ["x_r"])
+    slave.initialize(0.0)
+    slave.do_step(0.0, 1e-3)
+    native = slave._calls._calls if isinstance(slave._calls, fmu_calls.NativeCalls) else None
+    slave.terminate()                       # the instance is freed and its library unloaded
+    for call, make in (("fmi2DoStep", lambda: slave.do_step(1e-3, 1e-3)),
+                       ("fmi2SetReal", lambda: slave.set_inputs([1.0, 2.0])),
+                       ("fmi2GetReal", slave.get_outputs)):
+        with pytest.raises(SimulationError, match=rf"{call} failed .*after the FMU instance was freed"):
+            make()                          # before: a call through a dangling pointer (SIGSEGV)
+    if native is not None:                  # the extension itself refuses, whoever holds it
+        with pytest.raises(RuntimeError, match="fmi2DoStep called after the FMU instance was freed"):
+            native.do_step(0.0, 1e-3)
