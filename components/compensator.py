@@ -9,7 +9,8 @@ outputs  y_c1, y_c2                 corrected privileged coordinates (34) at t_c
          t_c                        time of this reference segment [s]
          diagnostics: x_rd, y_rd, theta_d, phi_d (desired), x_m, y_m, theta_m
          (measured), d_e, los_e, theta_e (posture error, eq. 35), delta_v, delta_omega
-state    sample counter; y_c1 (the integral in eq. 34)
+state    sample counter; y_c1 (the integral in eq. 34); the side (-1, 0, +1) the desired
+         position was last seen on, for the line of sight behind the robot (see below)
 parameters  CompensatorParameters
 
 Each sample (period 100 ms) infers the normalised compensations from the
@@ -18,10 +19,18 @@ corrected reference as a segment valid from t_c: y_c(t) = y_c + (t - t_c) u_c +
 (t - t_c)^2 / 2 u_c_dot, with u_c_dot analytic from the spline and the held
 compensations (docs/reconstruction.md), so the 100 Hz controller never
 differentiates the 10 Hz jumps.
+
+The line-of-sight angle atan2(eta_e, xi_e) jumps from +180 to -180 deg when the
+desired position passes straight behind the robot, where Table I turns hardest one
+way or the other (rows PB and NB). Within LOS_BEHIND_BAND of straight behind and
+at least LOS_HYSTERESIS_DISTANCE away, the angle counts as on the side where the desired position was last seen outside the
+band; if it has not been seen outside yet (Section V starts with it exactly behind),
+as on the side the heading error theta_e points to. Sensor noise therefore cannot
+flip the turn direction while the robot turns round (docs/reconstruction.md).
 """
 
 from dataclasses import dataclass
-from math import atan2, cos, hypot, pi, sin, sqrt
+from math import atan2, copysign, cos, hypot, pi, radians, sin, sqrt
 
 from .block import Clock, check_finite
 from .errors import require_finite, require_positive
@@ -38,6 +47,13 @@ DIAGNOSTIC_NAMES = ("x_rd", "y_rd", "theta_d", "phi_d", "x_m", "y_m", "theta_m",
 SECTION_V_SPEED_GAIN = 0.6
 #: Section V: "that of Delta omega is inversely proportional to v_d with factor 5".
 SECTION_V_TURN_GAIN = 5.0
+#: Half-width of the band around straight behind (+-180 deg) in which the line of sight
+#: keeps the side it was last seen on (a hysteresis on the turn direction) [rad].
+LOS_BEHIND_BAND = radians(30.0)
+#: Distance from which that hysteresis holds [m]: ten times the 10 cm position noise. Closer, the
+#: line of sight is mostly noise, and a robot just ahead of its reference is corrected by slowing
+#: down (Table I's rows NB and PB), not by turning round.
+LOS_HYSTERESIS_DISTANCE = 1.0
 
 
 @dataclass(frozen=True)
@@ -69,6 +85,21 @@ def posture_error(x_rd, y_rd, theta_d, x_r, y_r, theta):
     dx, dy = x_rd - x_r, y_rd - y_r
     c, s = cos(theta), sin(theta)
     return c * dx + s * dy, -s * dx + c * dy, wrap_angle(theta_d - theta)
+
+
+def line_of_sight(xi_e, eta_e, d_e, theta_e, side):
+    """The line-of-sight angle the rules see, and the side to remember (-1, +1; 0 = none yet).
+
+    atan2(eta_e, xi_e), except when the desired position is at least LOS_HYSTERESIS_DISTANCE
+    away and within LOS_BEHIND_BAND of straight behind: then it is put on ``side`` (on the side
+    theta_e points to if no side is known yet), at +-180 deg if atan2 puts it across.
+    """
+    los = atan2(eta_e, xi_e)
+    if abs(los) <= pi - LOS_BEHIND_BAND or d_e < LOS_HYSTERESIS_DISTANCE:
+        return los, (1 if los >= 0.0 else -1)
+    if side == 0:
+        side = 1 if theta_e >= 0.0 else -1
+    return (los if (los >= 0.0) == (side > 0) else copysign(pi, side)), side
 
 
 def corrected_references(ref, dv, dw, a, rho, speed_gain, turn_gain):
@@ -114,7 +145,7 @@ class KinematicCompensator:
         self.clock = Clock("KinematicCompensator", params.sample_period)
         self._a, self._rho = params.robot.a, params.robot.rho
         self.x_r, self.y_r, self.theta = 0.0, 0.0, 0.0
-        self.set_state((0, params.y_c1_0))
+        self.set_state((0, params.y_c1_0, 0))
 
     def evaluate(self) -> None:
         """Sample the posture at the block's time and compute the reference segment (no state change)."""
@@ -127,7 +158,8 @@ class KinematicCompensator:
         ref = self.planner.reference(t)
         x_m, y_m, theta_m = self.sensor.measure(self.clock.n, self.x_r, self.y_r, self.theta)
         xi_e, eta_e, theta_e = posture_error(ref.x_rd, ref.y_rd, ref.theta_d, x_m, y_m, theta_m)
-        d_e, los_e = hypot(xi_e, eta_e), atan2(eta_e, xi_e)
+        d_e = hypot(xi_e, eta_e)
+        los_e, self._los_side_next = line_of_sight(xi_e, eta_e, d_e, theta_e, self._los_side)
         dv, dw = self.engine.infer(theta_e, los_e, d_e)
         u_c1, u_c1_dot, y_c2, u_c2, u_c2_dot = corrected_references(
             ref, dv, dw, self._a, self._rho, p.speed_gain, p.turn_gain)
@@ -147,16 +179,18 @@ class KinematicCompensator:
         for _ in range(k):
             self.evaluate()
             self._y_c1 += T * self.u_c1 + 0.5 * T * T * self.u_c1_dot
+            self._los_side = self._los_side_next
             self.clock.n += 1
             self.y_c1 = self._y_c1
 
     def get_state(self):
-        """(sample counter, y_c1)."""
-        return (self.clock.n, self._y_c1)
+        """(sample counter, y_c1, line-of-sight side)."""
+        return (self.clock.n, self._y_c1, self._los_side)
 
     def set_state(self, state):
         self.clock.n = int(state[0])
         self._y_c1 = self.y_c1 = float(state[1])
+        self._los_side = int(state[2])
         self._key = None
         for name in self.outputs:
             if name != "y_c1":
