@@ -13,14 +13,6 @@ def section_v_clean(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def section_v_noisy(tmp_path_factory):
-    """The full Section V run in process with sensor noise, seed 1."""
-    out = tmp_path_factory.mktemp("noisy")
-    system = section_v_system().with_parameters({"KinematicCompensator": {"noise": True, "seed": 1}})
-    return run_system(system, out, in_process=True, progress=False)
-
-
-@pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory):
     """The three FMUs, built once per test session (about 3 s)."""
     from triwheel.fmus.build import build_all

@@ -9,6 +9,9 @@ the membership functions of the inputs:
     tune      runs every candidate on the tuning seeds 1-100 and on the clean run
     evaluate  runs the candidates named by --candidates on the evaluation seeds 10101-10200,
               once: it refuses to run again over an existing evaluation record
+    no-hysteresis  runs the candidates on the tuning seeds with the line of sight's hysteresis
+              at the start switched off (plain atan2), to show which seeds then set off the
+              wrong way
 
 The numbers in docs/reconstruction.md come from (about 2 min per candidate and seed set,
 one process):
@@ -282,7 +285,7 @@ def _git_commit():
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("step", choices=("tune", "evaluate"))
+    ap.add_argument("step", choices=("tune", "evaluate", "no-hysteresis"))
     ap.add_argument("--out", type=Path, default=Path("membership-search"), help="directory of the JSON records")
     ap.add_argument("--candidates", default="all", help="comma-separated names, or all (default)")
     ap.add_argument("--quick", action="store_true", help=f"{QUICK_SEEDS} seeds per set, a smoke check")
@@ -303,6 +306,17 @@ def main(argv=None):
             tuning_path.write_text(json.dumps(tuning, indent=1) + "\n")
             print(table(tuning))
             print(f"\nchosen on the tuning seeds: {choose(tuning)}")
+            return 0
+        if args.step == "no-hysteresis":
+            from triwheel.components import compensator
+            compensator.LOS_BEHIND_BAND = 0.0               # |atan2| <= pi always: plain atan2
+            seeds = list(TUNING_SEEDS)[:QUICK_SEEDS] if args.quick else list(TUNING_SEEDS)
+            plain = run_candidates(names, seeds, tmp, Path(tmp) / "run", with_clean=True)
+            (args.out / f"{prefix}no-hysteresis.json").write_text(json.dumps(plain, indent=1) + "\n")
+            for name, entry in plain.items():
+                turned = [r["seed"] for r in entry["runs"] if r["min_theta_start_deg"] < -WRONG_WAY_TURN_DEG]
+                print(f"{name}, plain atan2: wrong way {entry['statistics']['wrong_way']}, turned clockwise "
+                      f"{turned}, clean {entry['clean']['wrong_way']}")
             return 0
         if not tuning_path.exists():
             ap.error(f"{tuning_path} is missing: run the tune step first")

@@ -66,8 +66,9 @@ def _broken(tmp_path, old, new):
     ('NM = ["ZE/ZE", "PS/NM", "PS/NS", "PM/ZE"]', 'NM = ["ZE/ZE", "PSNM", "PS/NS", "PM/ZE"]',
      r"rules\.Z\.NM\[2\]: 'PSNM' must look like <delta_v label>/<delta_omega label>"),
     ("[rules.N]", "[rules.Q]", r"rules\.N: block for theta_e = N is missing"),
-    ("sets.PM = [3.0, 12.0, 25.0]", "sets.PM = [12.0, 3.0, 25.0]", r"inputs\.d_e\.sets\.PM: .* non-decreasing"),
-    ("sets.PB = [12.0, 25.0, 40.0, 40.0]", "sets.PB = [30.0, 35.0, 40.0, 40.0]", r"no label covers 25(\.\d+)? m"),
+    ("sets.PM = [6.6667, 13.3333, 20.0]", "sets.PM = [13.3333, 6.6667, 20.0]",
+     r"inputs\.d_e\.sets\.PM: .* non-decreasing"),
+    ("sets.PB = [13.3333, 20.0, 20.0]", "sets.PB = [13.3333, 16.0, 18.0]", r"no label covers 20 m"),
     ("\nimplication = \"min\"", "\nimplication = \"max\"", r"inference\.implication: 'max' must be one of"),
     ("[inputs.los]", "[inputs.los", r"not a valid TOML rule file"),
 ])
