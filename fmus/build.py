@@ -52,8 +52,8 @@ def _components_dir() -> Path:
 def _sources():
     comp = _components_dir()
     files = sorted(p for p in comp.rglob("*") if p.is_file() and "__pycache__" not in p.parts)
-    own = ["__init__.py", "glue.py", "variables.py", "front_contract.py", "build.py", "front.py"] + \
-        [f.script for f in FMUS]
+    own = ["__init__.py", "glue.py", "variables.py", "front_contract.py", "requirements.py", "build.py",
+           "front.py"] + [f.script for f in FMUS]
     files += sorted(_HERE / name for name in own)
     files.append(front.SOURCE)
     return comp, files
@@ -83,7 +83,7 @@ def _stage_package(root: Path, spec: FmuSpec, package: str) -> Path:
     pkg = root / package
     shutil.copytree(_components_dir(), pkg / "components", ignore=shutil.ignore_patterns("__pycache__"))
     (pkg / "fmus").mkdir()
-    for name in ("glue.py", "variables.py", "front_contract.py"):
+    for name in ("glue.py", "variables.py", "front_contract.py", "requirements.py"):
         shutil.copy2(_HERE / name, pkg / "fmus" / name)
     (pkg / "fmus" / "__init__.py").write_text('"""FMU glue (private copy)."""\n')
     (pkg / "__init__.py").write_text(f'"""Private copy of triwheel for the {spec.model} FMU."""\n')

@@ -1,8 +1,13 @@
 """FMU ``DynamicController``: adaptive sliding-mode control (37)-(40), 100 Hz."""
 
-try:                                   # inside the FMU: the package that travels in resources/
+import importlib.util
+
+# inside the FMU, the package that travels in resources/ (first, what this Python lacks for it)
+if importlib.util.find_spec("triwheel_dynamic_controller_lib") is not None:
+    from triwheel_dynamic_controller_lib.fmus.requirements import check
+    check("DynamicController")
     from triwheel_dynamic_controller_lib.fmus.glue import ComponentSlave
-except ImportError:                    # from the source tree / an installed triwheel
+else:                                  # from the source tree / an installed triwheel
     from triwheel.fmus.glue import ComponentSlave
 
 

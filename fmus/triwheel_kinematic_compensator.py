@@ -1,8 +1,13 @@
 """FMU ``KinematicCompensator``: fuzzy compensator (33)-(35), Table I, with the spline planner, 10 Hz."""
 
-try:                                   # inside the FMU: the package that travels in resources/
+import importlib.util
+
+# inside the FMU, the package that travels in resources/ (first, what this Python lacks for it)
+if importlib.util.find_spec("triwheel_kinematic_compensator_lib") is not None:
+    from triwheel_kinematic_compensator_lib.fmus.requirements import check
+    check("KinematicCompensator")
     from triwheel_kinematic_compensator_lib.fmus.glue import ComponentSlave
-except ImportError:                    # from the source tree / an installed triwheel
+else:                                  # from the source tree / an installed triwheel
     from triwheel.fmus.glue import ComponentSlave
 
 

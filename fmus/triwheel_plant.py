@@ -1,8 +1,13 @@
 """FMU ``Plant``: the robot, reduced Appell dynamics (36) and kinematics (32), 1 kHz."""
 
-try:                                   # inside the FMU: the package that travels in resources/
+import importlib.util
+
+# inside the FMU, the package that travels in resources/ (first, what this Python lacks for it)
+if importlib.util.find_spec("triwheel_plant_lib") is not None:
+    from triwheel_plant_lib.fmus.requirements import check
+    check("Plant")
     from triwheel_plant_lib.fmus.glue import ComponentSlave
-except ImportError:                    # from the source tree / an installed triwheel
+else:                                  # from the source tree / an installed triwheel
     from triwheel.fmus.glue import ComponentSlave
 
 

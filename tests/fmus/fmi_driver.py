@@ -11,7 +11,7 @@ def _collecting_callbacks(messages):
     import ctypes
     from fmpy.fmi2 import defaultCallbacks, fmi2CallbackFunctions
     from fmpy.logging import addLoggerProxy
-    from triwheel.orchestration import fmu_slave
+    from triwheel.orchestration.core import fmu_slave
     route = next(fmu_slave._ROUTE_IDS)
     fmu_slave._ROUTES[route] = messages
     callbacks = fmi2CallbackFunctions()

@@ -96,3 +96,53 @@ def test_fmus_run_without_triwheel(fmu_dir, tmp_path, bare_site):
     # numpy/scipy releases (libm-level differences show in the last bits only).
     for model, values in expected.items():
         assert got[model] == pytest.approx(values, rel=1e-12, abs=1e-12), model
+
+
+MISSING_SCIPY = r"""
+import ctypes, json, sys
+sys.path.append(sys.argv[2])
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
+from fmpy.logging import addLoggerProxy
+messages = []
+def log(env, name, status, category, message):
+    messages.append(message.decode())
+callbacks = fmi2CallbackFunctions()
+callbacks.logger = fmi2CallbackLoggerTYPE(log)
+callbacks.allocateMemory, callbacks.freeMemory = defaultCallbacks.allocateMemory, defaultCallbacks.freeMemory
+addLoggerProxy(ctypes.byref(callbacks))
+path = sys.argv[1] + "/KinematicCompensator.fmu"
+md = read_model_description(path)
+fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName="k")
+try:
+    fmu.instantiate(callbacks=callbacks, loggingOn=True)
+    print(json.dumps({"instantiated": True, "messages": messages}))
+except Exception:
+    print(json.dumps({"instantiated": False, "messages": messages}))
+"""
+
+
+def test_an_fmu_names_the_package_its_python_lacks(fmu_dir, tmp_path, bare_site):
+    # the same bare environment without scipy: the compensator cannot run, and its log says why
+    for entry in bare_site.iterdir():
+        if entry.name.lower().startswith("scipy"):
+            entry.unlink()
+    script = tmp_path / "drive.py"
+    script.write_text(MISSING_SCIPY)
+    proc = subprocess.run([sys.executable, "-I", "-S", script, str(fmu_dir), str(bare_site)], capture_output=True,
+                          text=True, timeout=120, cwd=tmp_path)
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert not result["instantiated"]
+    text = " ".join(result["messages"])
+    assert "the KinematicCompensator FMU needs scipy >= 1.13" in text and "cannot import" in text, text
+
+
+def test_the_requirements_name_an_old_python_and_old_packages():
+    from triwheel.fmus.requirements import missing
+    old = missing("Plant", python=(3, 10, 13))
+    assert len(old) == 1 and "needs Python >= 3.11; this host runs Python 3.10.13" in old[0]
+    stale = missing("KinematicCompensator", python=(3, 12, 1), find=lambda name: object(),
+                    version=lambda name: (1, 26) if name == "numpy" else (1, 14))
+    assert stale == [stale[0]] and "needs numpy >= 2.0" in stale[0] and "has 1.26" in stale[0]
+    assert missing("Plant", python=(3, 13, 0), find=lambda name: object(), version=lambda name: (9, 9)) == []

@@ -12,7 +12,7 @@ from triwheel.orchestration.study.export import export_bundle
 
 #: The steering gain with which the jacobi loop (libcosim's algorithm) tracks (docs/coupling.md).
 SOFT_STEERING = {"DynamicController": {"K_s2": 5.0}}
-#: Simulated seconds of the engine comparisons (the issue asks for at least 10 s).
+#: Simulated seconds of the engine comparisons (long enough for 100 compensator samples).
 T_COMPARE = 10.0
 
 

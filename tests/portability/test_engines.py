@@ -19,7 +19,8 @@ from .ecos_schedule import run_ecos_schedule
 pytestmark = pytest.mark.fmu
 
 #: Bit-for-bit agreement is expected (same FMU code, same order of operations); 1e-9 is the
-#: bound the issue sets and still catches any one-step shift in the schedule (those are >= 1e-4).
+#: bound kept in case an engine reorders a sum, and still catches any one-step shift in the schedule
+#: (those are >= 1e-4).
 MATCH = 1e-9
 STEPS = {"KinematicCompensator": 100, "DynamicController": 1000, "Plant": 10000}   # in T_COMPARE = 10 s
 
