@@ -55,3 +55,7 @@ class SimulationError(CosimError, RuntimeError):
 
 class RecordingError(CosimError, RuntimeError):
     """An observer could not keep the results (the file it writes, the process that writes it)."""
+
+
+class ScratchSpaceError(CosimError, OSError):
+    """A temporary folder (FMU extraction, archive contents) cannot be made or written (disk full...)."""

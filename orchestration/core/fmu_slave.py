@@ -6,7 +6,6 @@ type, the FMU's declared dependencies and capabilities, the FMU's log messages a
 every error. The per-step calls are in ``fmu_calls``.
 """
 
-import atexit
 import ctypes
 import hashlib
 import itertools
@@ -14,8 +13,8 @@ import os
 import re
 import shutil
 import sys
-import tempfile
 import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree as ET
@@ -25,10 +24,11 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.logging import addLoggerProxy
 
-from .errors import BadSystemError, SimulationError
+from .errors import BadSystemError, ScratchSpaceError, SimulationError
 from .fmu_calls import step_calls
-from .scratch import scratch_dir
+from .scratch import fill, make_folder, remove_folder, scratch_dir
 from .slave import Capabilities
+from .sources import stands_for_built
 
 #: The vendor annotation by which an FMU declares that one long step equals many short ones:
 #: ``<VendorAnnotations><Tool name="triwheel"><StepInvariant/></Tool></VendorAnnotations>``.
@@ -46,38 +46,91 @@ def _clean(message: str) -> str:
     return m.group(3) if m else message.strip()
 
 
-def check_archive(path: Path) -> None:
-    """Refuse a file that is not a zip, or whose entries escape the extraction folder."""
+#: At most this many bytes (uncompressed, all entries together) are extracted from one FMU.
+MAX_FMU_BYTES = 1 << 30
+#: URL schemes of a component's source that name a remote FMU (not fetched: refused).
+URL_SCHEMES = ("http:", "https:", "ftp:", "file:")
+_GUID = re.compile(rb"\{?[0-9a-fA-F]{8}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{4}-[0-9a-fA-F]{12}\}?")
+_CHECKED = {}                   # (path, inode, size, mtime) of archives that passed check_archive
+
+
+def check_archive(path: Path, label=None) -> None:
+    """Refuse a file that is not a zip, whose entries escape the extraction folder, are too large
+    together (:data:`MAX_FMU_BYTES`) or fail their CRC check (damaged data). ``label``: the name
+    used in messages (default ``path``)."""
+    label = path if label is None else label
     if not path.is_file():
-        raise BadSystemError(f"{path}: FMU file not found")
+        raise BadSystemError(f"{label}: FMU file not found")
+    st = path.stat()
+    key = (str(path), st.st_ino, st.st_size, st.st_mtime_ns)
+    if key in _CHECKED:
+        return
     if not zipfile.is_zipfile(path):
-        raise BadSystemError(f"{path}: not an FMU (not a zip archive)")
+        raise BadSystemError(f"{label}: not an FMU (not a zip archive)")
+    try:
+        with zipfile.ZipFile(path) as zf:
+            infos = zf.infolist()
+            for info in infos:
+                p = PurePosixPath(info.filename.replace("\\", "/"))
+                if p.is_absolute() or ".." in p.parts or (p.parts and ":" in p.parts[0]):
+                    raise BadSystemError(f"{label}: entry {info.filename!r} escapes the FMU folder; refusing to extract")
+            total = sum(i.file_size for i in infos)
+            if total > MAX_FMU_BYTES:
+                raise BadSystemError(f"{label}: its entries hold {total} bytes uncompressed, more than the "
+                                     f"limit of {MAX_FMU_BYTES} bytes; refusing to extract")
+            bad = zf.testzip()              # reads every entry: CRC and deflate data
+    except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, ValueError) as exc:
+        raise BadSystemError(f"{label}: damaged FMU archive ({type(exc).__name__}: {exc})") from None
+    if bad is not None:
+        raise BadSystemError(f"{label}: damaged FMU archive: entry {bad!r} fails its CRC check")
+    _CHECKED[key] = True
+
+
+def check_guid(path: Path, md, label=None) -> str:
+    """'' if the binary for this platform states the model description's GUID; else why the GUID
+    could not be checked. Raises if the binary states GUIDs and none is the model description's.
+
+    Cheap: the binary is searched for GUID-shaped strings (a C FMU compiles its GUID in; a
+    pythonfmu FMU's binary is generic and states none).
+    """
+    label = path if label is None else label
+    from fmpy import platform, sharedLibraryExtension
+    name = f"binaries/{platform}/{md.coSimulation.modelIdentifier}{sharedLibraryExtension}"
     with zipfile.ZipFile(path) as zf:
-        for name in zf.namelist():
-            p = PurePosixPath(name.replace("\\", "/"))
-            if p.is_absolute() or ".." in p.parts or (p.parts and ":" in p.parts[0]):
-                raise BadSystemError(f"{path}: entry {name!r} escapes the FMU folder; refusing to extract")
+        try:
+            binary = zf.read(name)
+        except KeyError:
+            return f"no binary {name} to check the GUID against"
+    stated = {m.strip(b"{}").lower() for m in _GUID.findall(binary)}
+    if not stated:
+        return f"the GUID is not checked: {name} states none (its GUID is in modelDescription.xml only)"
+    if md.guid.strip("{}").lower().encode() not in stated:
+        raise BadSystemError(f"{label}: modelDescription.xml has GUID {md.guid}, but {name} expects "
+                             f"{', '.join(sorted(g.decode() for g in stated))}: the binary is of another build")
+    return ""
 
 
-def describe(path: Path):
+def describe(path: Path, label=None):
     """The model description of an FMU 2.0 co-simulation file, checked."""
     path = Path(path)
-    check_archive(path)
+    label = path if label is None else label
+    check_archive(path, label)
     try:
         with zipfile.ZipFile(path) as zf:
             version = ET.fromstring(zf.read("modelDescription.xml")).get("fmiVersion")
     except (KeyError, ET.ParseError) as exc:
-        raise BadSystemError(f"{path}: cannot read modelDescription.xml ({exc})") from None
+        raise BadSystemError(f"{label}: cannot read modelDescription.xml ({exc})") from None
     if version != "2.0":
-        raise BadSystemError(f"{path}: FMI version {version} is not supported (expected 2.0)")
+        raise BadSystemError(f"{label}: FMI version {version} is not supported (expected 2.0)")
     try:
         md = read_model_description(str(path), validate=False)
     except Exception as exc:  # noqa: BLE001 - fmpy raises many kinds for a broken modelDescription.xml
-        raise BadSystemError(f"{path}: cannot read modelDescription.xml ({exc})") from None
+        raise BadSystemError(f"{label}: cannot read modelDescription.xml ({exc})") from None
     if md.fmiVersion != "2.0":
-        raise BadSystemError(f"{path}: FMI version {md.fmiVersion} is not supported (expected 2.0)")
+        raise BadSystemError(f"{label}: FMI version {md.fmiVersion} is not supported (expected 2.0)")
     if md.coSimulation is None:
-        raise BadSystemError(f"{path}: not a co-simulation FMU (model exchange only)")
+        raise BadSystemError(f"{label}: not a co-simulation FMU (model exchange only)")
+    check_guid(path, md, label)
     return md
 
 
@@ -102,17 +155,31 @@ _UNPACKED = {}
 
 def _unpack(path: Path) -> _Unpacked:
     """The FMU at ``path``, described, checked and extracted, from this process's cache if its
-    content was seen before (a sweep instantiates the same three FMUs for every run)."""
-    digest = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+    content was seen before (a sweep instantiates the same three FMUs for every run).
+
+    The file is read once; the checks and the extraction work on a private copy of those
+    bytes, so a file replaced meanwhile (a rebuild) cannot mix two versions.
+    """
+    if not path.is_file():
+        raise BadSystemError(f"{path}: FMU file not found")
+    data = path.read_bytes()
+    digest = hashlib.sha256(data).hexdigest()
     cached = _UNPACKED.get(digest)
     if cached is not None and os.path.isdir(cached.folder):
         return cached
-    md = describe(path)
-    folder = tempfile.mkdtemp(prefix="triwheel_fmu_", dir=scratch_dir())
-    atexit.register(shutil.rmtree, folder, True)
+    folder = make_folder("triwheel_fmu_")
+    copy = os.path.join(folder, "archive.fmu")
+    fill(folder, lambda: Path(copy).write_bytes(data), f"a copy of {path.name}")
+    try:
+        md = describe(Path(copy), label=path)
+        invariant = _declares_step_invariance(Path(copy))
+    except BaseException:
+        remove_folder(folder)
+        raise
     from fmpy import extract
-    extract(str(path), folder)
-    cached = _UNPACKED[digest] = _Unpacked(md, _declares_step_invariance(path), folder)
+    fill(folder, lambda: extract(copy, folder), f"the contents of {path.name}")
+    os.unlink(copy)
+    cached = _UNPACKED[digest] = _Unpacked(md, invariant, folder)
     return cached
 
 
@@ -120,30 +187,44 @@ def _instance_folder(unpacked: _Unpacked, name: str) -> str:
     """A folder of the FMU for one instance: its own copy of ``binaries`` (pythonfmu keeps static
     state per loaded library, so each instance loads its own file) and links to the rest of the
     shared extraction; a full copy where links cannot be made."""
-    folder = tempfile.mkdtemp(prefix=f"triwheel_{name}_", dir=scratch_dir())
-    try:
+    prefix = f"triwheel_{_safe(name)}_"
+    folder = make_folder(prefix)
+
+    def link_or_copy():
         for entry in os.listdir(unpacked.folder):
             src, dst = os.path.join(unpacked.folder, entry), os.path.join(folder, entry)
             if entry == "binaries":
                 shutil.copytree(src, dst)
             else:
                 os.symlink(src, dst, target_is_directory=os.path.isdir(src))
-    except OSError:                     # e.g. Windows without the symlink privilege
-        shutil.rmtree(folder, ignore_errors=True)
-        folder = tempfile.mkdtemp(prefix=f"triwheel_{name}_", dir=scratch_dir())
-        shutil.copytree(unpacked.folder, folder, dirs_exist_ok=True)
+    try:
+        fill(folder, link_or_copy, f"an instance of {name}")
+    except ScratchSpaceError:
+        if os.name != "nt":
+            raise
+        folder = make_folder(prefix)            # e.g. Windows without the symlink privilege: a full copy
+        fill(folder, lambda: shutil.copytree(unpacked.folder, folder, dirs_exist_ok=True), f"an instance of {name}")
     return folder
 
 
+def _safe(name: str) -> str:
+    """A component name as a portable file name part (letters, digits, _ and -)."""
+    return re.sub(r"[^A-Za-z0-9_-]", "_", name)[:40]
+
+
 def resolve_fmu(component, system, fmu_dir=None) -> Path:
-    """The FMU file of a component: its source as the system file gives it, else by name in ``fmu_dir``."""
+    """The FMU file of a component: its source as the system file gives it; for a source that
+    stands for a built FMU (:func:`built_elsewhere`), the file of that name in ``fmu_dir``."""
     src = Path(component.source)
-    candidates = [src] + ([Path(fmu_dir) / src.name] if fmu_dir is not None else [])
-    for c in candidates:
-        if c.is_file():
-            return c
-    raise BadSystemError(f"{system.origin}: component {component.name}: FMU {component.source!r} not found "
-                         f"(looked in {', '.join(str(c.parent) for c in candidates)})")
+    if src.is_file():
+        return src
+    if stands_for_built(src):
+        if fmu_dir is not None and (Path(fmu_dir) / src.name).is_file():
+            return Path(fmu_dir) / src.name
+        raise BadSystemError(f"{system.origin}: component {component.name}: FMU {src.name} not found in the "
+                             f"FMU folder {fmu_dir} (build it with `triwheel build`)")
+    raise BadSystemError(f"{system.origin}: component {component.name}: FMU source {component.source!r} "
+                         "not found")
 
 
 def parameter_types(system, fmu_dir=None) -> dict:
@@ -340,12 +421,12 @@ class FmuSlave:
                 self._free()
         finally:
             _ROUTES.pop(self._route, None)
-            shutil.rmtree(self._unzipdir, ignore_errors=True)
+            remove_folder(self._unzipdir)
 
     def _discard(self):
         """Forget an instance that never came to life: its log route and extracted folder."""
         _ROUTES.pop(self._route, None)
-        shutil.rmtree(self._unzipdir, ignore_errors=True)
+        remove_folder(self._unzipdir)
 
     def _free(self):
         """Free the instance, then release pythonfmu's interpreter handle while it is still valid.

@@ -14,14 +14,13 @@ Written with the standard library: pyssp-standard writes SSD but not annotations
 and the subset needed here is small.
 """
 
-import atexit
-import shutil
-import tempfile
 import zipfile
+import zlib
 from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree as ET
 
 from .errors import BadSystemError, BadValueError
+from .scratch import fill, make_folder
 from .system import Component, Connection, System
 from .values import TYPES, parse, to_text, type_of
 
@@ -56,19 +55,40 @@ def _load_ssd_bytes(path: Path):
     if path.suffix.lower() == ".ssp":
         if not zipfile.is_zipfile(path):
             raise BadSystemError(f"{path}: not an SSP archive (not a zip file)")
-        with zipfile.ZipFile(path) as zf:
-            names = zf.namelist()
-            if SSD_NAME not in names:
-                raise BadSystemError(f"{path}: archive has no {SSD_NAME}")
-            for name in names:
-                p = PurePosixPath(name.replace("\\", "/"))
-                if p.is_absolute() or ".." in p.parts:
-                    raise BadSystemError(f"{path}: entry {name!r} escapes the archive; refusing to extract")
-            folder = Path(tempfile.mkdtemp(prefix="triwheel_ssp_"))
-            atexit.register(shutil.rmtree, folder, True)
-            zf.extractall(folder)       # the FMUs it carries, under resources/
+        try:
+            with zipfile.ZipFile(path) as zf:
+                infos = zf.infolist()
+                _check_entries(path, infos)
+                folder = Path(make_folder("triwheel_ssp_"))
+                fill(folder, lambda: zf.extractall(folder), f"the contents of {path.name}")   # FMUs under resources/
+        except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError) as exc:
+            raise BadSystemError(f"{path}: damaged SSP archive ({type(exc).__name__}: {exc})") from None
         return (folder / SSD_NAME).read_bytes(), folder, path
     return path.read_bytes(), path.parent, None
+
+
+#: At most this many bytes (uncompressed, all entries together) are extracted from one .ssp.
+MAX_SSP_BYTES = 2 << 30
+
+
+def _check_entries(path, infos) -> None:
+    """One SystemStructure.ssd, no entry outside the archive, at most MAX_SSP_BYTES in all."""
+    names = [i.filename for i in infos]
+    count = names.count(SSD_NAME)
+    if count != 1:
+        raise BadSystemError(f"{path}: archive has {count or 'no'} {SSD_NAME} entries (expected one)")
+    for name in names:
+        p = PurePosixPath(name.replace("\\", "/"))
+        if p.is_absolute() or ".." in p.parts or (p.parts and ":" in p.parts[0]):
+            raise BadSystemError(f"{path}: entry {name!r} escapes the archive; refusing to extract")
+    total = sum(i.file_size for i in infos)
+    if total > MAX_SSP_BYTES:
+        raise BadSystemError(f"{path}: its entries hold {total} bytes uncompressed, more than the limit of "
+                             f"{MAX_SSP_BYTES} bytes; refusing to extract")
+
+
+#: Schemes of a source that names a file elsewhere (not fetched: refused with a clear message).
+URL_SCHEMES = ("http://", "https://", "ftp://", "file:", "urn:")
 
 
 def _attr(elem, name, where, origin):
@@ -131,6 +151,9 @@ def read_system(path) -> tuple:
         if name in connectors:
             raise BadSystemError(f"{origin}: {where}: name used twice")
         source = _attr(elem, "source", where, origin)
+        if source.lower().startswith(URL_SCHEMES):
+            raise BadSystemError(f"{origin}: {where}: FMU source {source!r} is a URL; only files are supported "
+                                 "(download the FMU and name its path)")
         decl = {}
         for conn in elem.findall("ssd:Connectors/ssd:Connector", NS):
             cname = _attr(conn, "name", f"{where}: ssd:Connector", origin)

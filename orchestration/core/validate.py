@@ -3,7 +3,7 @@
 from fmpy.validation import validate_fmu
 
 from .errors import BadSystemError
-from .fmu_slave import describe, resolve_fmu
+from .fmu_slave import check_guid, describe, resolve_fmu
 from .values import fits
 
 
@@ -21,6 +21,9 @@ def validate_system(system, connectors: dict, fmu_dir=None, check_fmus=True) -> 
             continue
         if check_fmus:
             errors += [f"{path.name}: {p}" for p in validate_fmu(str(path))]
+            unchecked = check_guid(path, md)
+            if unchecked:
+                warnings.append(f"{where}: {path.name}: {unchecked}")
         variables = {v.name: v for v in md.modelVariables}
         for name, (kind, ctype) in connectors.get(comp.name, {}).items():
             v = variables.get(name)

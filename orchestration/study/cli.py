@@ -17,6 +17,7 @@ from ...fmus.build import DEFAULT_FMU_DIR, FMUS, build_all, ensure_built
 from ..core.errors import BadSystemError, CosimError, RecordingError, SimulationError
 from ..core.fmu_slave import describe
 from ..core.fmu_slave import parameter_types as fmu_parameter_types
+from ..core.sources import stands_for_built
 from ..core.ssp import read_system
 from ..core.validate import validate_system
 from ..core.values import parse_assignments
@@ -130,8 +131,7 @@ def _note(text):
 
 def _fmus_for(system, fmu_dir):
     """The FMU folder; triwheel's own FMUs are built there if the system needs them and they are stale."""
-    own = {spec.model for spec in FMUS}
-    if any(Path(c.source).stem in own and not Path(c.source).is_file() for c in system.components):
+    if any(stands_for_built(c.source) for c in system.components):
         return ensure_built(fmu_dir, log=_note)
     return Path(fmu_dir)
 

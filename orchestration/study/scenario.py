@@ -8,6 +8,7 @@ component plays which role, and which columns the summary and the plots use.
 """
 
 from importlib import resources
+from pathlib import Path
 
 from ..core.system import System
 
@@ -21,6 +22,12 @@ SEED_PARAMETER = (COMPENSATOR, "seed")
 def section_v_path():
     """The shipped Section V system: an SSP folder with its SystemStructure.ssd."""
     return resources.files(__package__).joinpath("data", "SectionV")
+
+
+def _declare_built_fmus() -> None:
+    """The shipped system names triwheel's FMUs under resources/: they are built, not shipped."""
+    from ..core.sources import built_elsewhere
+    built_elsewhere(Path(str(section_v_path())) / "resources")
 
 
 def section_v_system() -> System:
@@ -39,3 +46,5 @@ ROLES = {
 }
 #: Component whose ``waypoints`` parameter the trajectory figure marks.
 WAYPOINTS_COMPONENT = COMPENSATOR
+
+_declare_built_fmus()
