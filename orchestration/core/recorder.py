@@ -1,4 +1,4 @@
-"""Observers of a run: a CSV recorder that writes as the run goes (and keeps the columns for analysis).
+"""Observers of a run: a CSV recorder that writes as the run goes and keeps nothing it has written.
 
 Formatting floats as text is the recorder's whole cost (~0.5 us a value, 36 values a row).
 So the run only appends the values to a list and, once per :data:`FLUSH_INTERVAL_S` of
@@ -6,7 +6,9 @@ simulated time (:data:`FINAL_FLUSH_INTERVAL_S` in the last one), sends them as r
 to a writer process (``csv_writer.py``) that formats them on another core; at close the run
 waits for the writer's word that the file is complete. If that process cannot be started
 the recorder formats in this process instead (:data:`WRITER_PROCESS` = False forces it); the
-CSV is the same, byte for byte, either way.
+CSV is the same, byte for byte, either way. What was handed over is dropped: the recorder's
+memory stays flat however long the run (an analysis that needs columns keeps its own, with
+an observer of its own).
 """
 
 import os
@@ -32,16 +34,15 @@ WRITER_PROCESS = True
 class CsvRecorder:
     """Writes ``time, component.variable, ...`` every ``every`` ticks; floats as shortest round-trip repr.
 
-    With ``path`` None nothing is written: the columns are only kept (for a run's summary).
-    ``stop_tick``: the run's last tick, if known (then the last second is handed over in tenths).
+    With ``path`` None nothing is written (and nothing kept). ``stop_tick``: the run's last tick, if known (then the last second is handed over in tenths).
     """
 
     def __init__(self, path, names, outputs, every: int, base_step: float, writer_process=None, stop_tick=None):
         self.path = None if path is None else Path(path)
         self.every = every
         self.columns = ["time"] + [f"{n}.{v}" for n, outs in zip(names, outputs) for v in outs]
-        self._flat = []                                   # every recorded value, row after row
-        self._sent = 0                                    # values handed to the writer so far
+        self._flat = []                                   # values not yet handed to the writer, row after row
+        self._rows = 0                                    # rows recorded so far
         self._flush_every = max(1, round(FLUSH_INTERVAL_S / base_step))
         self._final_every = max(1, round(FINAL_FLUSH_INTERVAL_S / base_step))
         self._final_from = None if stop_tick is None else stop_tick - self._flush_every
@@ -63,10 +64,11 @@ class CsvRecorder:
 
     @property
     def rows(self) -> int:
-        return len(self._flat) // len(self.columns)
+        return self._rows
 
     def observe(self, k: int, t: float, values) -> None:
         t0 = perf_counter()
+        self._rows += 1
         flat = self._flat
         flat.append(t)
         for vals in values:
@@ -79,10 +81,10 @@ class CsvRecorder:
         self.busy += perf_counter() - t0
 
     def _flush(self) -> None:
-        if self.path is None:
+        block = self._flat
+        self._flat = []                                   # handed over: not kept
+        if not block or (self._proc is None and self._file is None):
             return
-        block = self._flat[self._sent:]
-        self._sent = len(self._flat)
         if self._pack is None or self._pack.size != 8 * len(block):
             self._pack = struct.Struct(f"@{len(block)}d")
         raw = self._pack.pack(*block)                     # native float64: 3 x faster than array("d", list)
@@ -93,9 +95,12 @@ class CsvRecorder:
             except OSError:                               # the writer died: report it at close
                 self._proc.stdin = None
                 raise RecordingError(self._writer_failure()) from None
-        else:
-            self._file.write(csv_writer.format_rows(array("d", raw), len(self.columns)))
-            self._file.flush()
+        elif self._file is not None:
+            try:
+                self._file.write(csv_writer.format_rows(array("d", raw), len(self.columns)))
+                self._file.flush()
+            except OSError as exc:                        # a full disk, a removed folder ...
+                raise RecordingError(f"{self.path}: cannot write: {exc.strerror or exc}") from None
 
     def close(self) -> None:
         """Write what is left and wait until the file is complete."""
@@ -110,6 +115,8 @@ class CsvRecorder:
             elif self._file is not None and not self._file.closed:
                 self._flush()
                 self._file.close()
+            else:
+                self._flat = []
         finally:
             self.wait += perf_counter() - t0
         if self._proc is not None and self._proc.returncode is None:      # not yet reaped
@@ -122,13 +129,6 @@ class CsvRecorder:
         self._proc.wait()
         detail = self._proc.stderr.read().decode("utf-8", "replace").strip().splitlines()
         return f"{self.path}: the CSV writer failed ({detail[-1] if detail else f'exit {self._proc.returncode}'})"
-
-    def data(self) -> dict:
-        """The recorded columns as numpy arrays keyed by column name."""
-        import numpy as np
-        table = np.array(self._flat, dtype=float).reshape(self.rows, len(self.columns))
-        return {name: table[:, j] for j, name in enumerate(self.columns)}
-
 
 def _start_writer(path: Path, columns: int):
     """The writer process, or None if it cannot be started (then the recorder formats itself)."""

@@ -10,6 +10,8 @@ from math import isfinite
 from .errors import BadValueError
 
 TYPES = ("Real", "Integer", "Boolean", "String")
+#: The range of an FMI 2.0 Integer (fmi2Integer is a C int, 32 bits): one range in FMU and in-process runs.
+INTEGER_MIN, INTEGER_MAX = -(1 << 31), (1 << 31) - 1
 _PYTHON = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 _TRUE, _FALSE = {"true", "1", "yes", "on"}, {"false", "0", "no", "off"}
 
@@ -40,7 +42,7 @@ def fits(value, type_name_: str) -> bool:
     if type_name_ == "Real":
         return isinstance(value, (int, float)) and isfinite(value)
     if type_name_ in ("Integer", "Enumeration"):
-        return isinstance(value, int)
+        return isinstance(value, int) and INTEGER_MIN <= value <= INTEGER_MAX
     return isinstance(value, _PYTHON.get(type_name_, object))
 
 
@@ -62,6 +64,9 @@ def parse(text: str, type_name_: str, where: str):
         raise BadValueError(f"{where}: {text!r} is not {article}") from None
     if not isfinite(value):
         raise BadValueError(f"{where}: {text!r} is not finite")
+    if isinstance(value, int) and not INTEGER_MIN <= value <= INTEGER_MAX:
+        raise BadValueError(f"{where}: {text!r} is outside the FMI Integer range "
+                            f"[{INTEGER_MIN}, {INTEGER_MAX}] (a 32-bit fmi2Integer)")
     return value
 
 

@@ -1,7 +1,8 @@
 """The ``triwheel`` command line: run, build, info, validate, export, host-env, sweep, bench.
 
 Exit codes: 0 ok, 1 a simulation (or a run of a sweep or bench) failed, with the results up
-to the failure written; 2 bad usage or bad input; 130 interrupted. User errors print one
+to the failure written; 2 bad usage or bad input; 130 interrupted (Ctrl-C), 143 terminated
+(SIGTERM), with the results up to the interruption written. User errors print one
 line, no traceback.
 """
 
@@ -20,14 +21,16 @@ from ..core.fmu_slave import parameter_types as fmu_parameter_types
 from ..core.sources import stands_for_built
 from ..core.ssp import read_system
 from ..core.validate import validate_system
-from ..core.values import parse_assignments
+from ..core.values import INTEGER_MAX, parse_assignments
 from . import bench, export, hostenv, sweep
 from .errors import BadUsageError
 from .models import defaults, parameter_types
-from .run import DEFAULT_RECORD_INTERVAL, run_system
+from . import interrupts
+from .run import DEFAULT_RECORD_INTERVAL, check_duration, run_system
 from .scenario import NOISE_PARAMETER, SEED_PARAMETER, section_v_path
 
-EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+EXIT_INTERRUPTED, EXIT_TERMINATED = interrupts.EXIT_SIGINT, interrupts.EXIT_SIGTERM
 
 
 class _Parser(argparse.ArgumentParser):
@@ -78,8 +81,8 @@ def _overrides(args, system, types):
     if args.noise:
         out.setdefault(NOISE_PARAMETER[0], {})[NOISE_PARAMETER[1]] = True
     if args.seed is not None:
-        if args.seed < 0:
-            raise BadUsageError(f"--seed {args.seed}: must be >= 0")
+        if not 0 <= args.seed <= INTEGER_MAX:
+            raise BadUsageError(f"--seed {args.seed}: must be in [0, {INTEGER_MAX}] (an FMI Integer)")
         out.setdefault(SEED_PARAMETER[0], {})[SEED_PARAMETER[1]] = args.seed
     return out
 
@@ -98,8 +101,7 @@ def _load(path):
 
 def _cmd_run(args):
     system, connectors = _load(args.system)
-    if args.t_end is not None and not args.t_end > system.start_time:
-        raise BadUsageError(f"--t-end {args.t_end!r}: must be > {system.start_time!r} s")
+    check_duration(system.stop_time if args.t_end is None else args.t_end, system.start_time)
     fmu_dir = None if args.in_process else _fmus_for(system, args.fmu_dir)
     if not args.in_process:
         for warning in validate_system(system, connectors, fmu_dir, check_fmus=False):
@@ -206,8 +208,9 @@ def _print_summary(result):
 
 def main(argv=None) -> int:
     """Entry point of the ``triwheel`` console script; returns the exit code."""
-    parser = _build_parser()
     try:
+        interrupts.install()            # SIGTERM too: rows flushed, summary written, temp folders removed
+        parser = _build_parser()
         args = parser.parse_args(argv)
         builtin = {"run": _cmd_run, "build": _cmd_build, "info": _cmd_info, "validate": _cmd_validate}
         if args.command in builtin:
@@ -215,6 +218,9 @@ def main(argv=None) -> int:
         return COMMANDS[args.command].run(args)
     except BrokenPipeError:     # output piped into e.g. head
         return EXIT_OK
+    except interrupts.Terminated:
+        print("triwheel: terminated (SIGTERM)", file=sys.stderr)
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         print("triwheel: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
@@ -224,6 +230,10 @@ def main(argv=None) -> int:
     except (TriwheelError, CosimError) as exc:
         print(f"triwheel: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except OSError as exc:              # the machine, not the input: a full disk, a vanished folder
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"triwheel: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return EXIT_FAILED
     except SystemExit as exc:   # --help
         return int(exc.code or 0)
 

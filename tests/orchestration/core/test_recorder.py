@@ -49,12 +49,12 @@ def test_writer_process_and_inline_write_the_same_bytes_round_trip_exact(tmp_pat
         want = [k * 0.01, *a, *b]
         assert [array("d", [v]).tobytes() for v in got] == [array("d", [v]).tobytes() for v in want]
     assert proc.rows == inline.rows == 250
-    assert proc.data()["A.x"].tolist() == [a[0] for a, _ in rows]
+    assert proc._flat == inline._flat == []                 # nothing kept once written
 
 
-def test_without_a_path_nothing_is_written_but_the_columns_are_kept(tmp_path):
+def test_without_a_path_nothing_is_written_or_kept(tmp_path):
     rec = _record(None, True, _rows(5))
-    assert rec.rows == 5 and rec.data()["B.z"].tolist() == [0.0, 1.0, 2.0, 3.0, 4.0]
+    assert rec.rows == 5 and rec._flat == []
     assert list(tmp_path.iterdir()) == []
 
 

@@ -36,7 +36,7 @@ def test_seed_without_noise_is_warned_about(tmp_path, capsys):
     (["--set", "Plant.m_p=-5"], "m_p = -5.0 must be > 0"),
     (["--set", "DynamicController.Gamma2=0"], r"Gamma\[2\] = 0.0 must be > 0"),
     (["--set", "KinematicCompensator.rule_file=/nonexistent.toml"], "cannot read the rule file"),
-    (["--seed", "-1"], "--seed -1: must be >= 0"),
+    (["--seed", "-1"], r"--seed -1: must be in \[0, 2147483647\]"),
     (["--coupling", "magic"], "invalid choice"),
 ])
 def test_bad_input_exits_2_with_a_message(tmp_path, capsys, argv, message):
