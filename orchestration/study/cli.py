@@ -7,6 +7,7 @@ line, no traceback.
 """
 
 import argparse
+import signal
 import sys
 from datetime import datetime
 from pathlib import Path
@@ -209,6 +210,27 @@ def _print_summary(result):
 def main(argv=None) -> int:
     """Entry point of the ``triwheel`` console script; returns the exit code."""
     try:
+        return _main(argv)
+    except Exception:
+        if interrupts.received() is None:
+            raise
+        # an error caused by the interrupt (it landed inside an FMU's code): the interruption
+        return _interrupted(interrupts.received())
+    except KeyboardInterrupt as exc:        # in the clean-up after an error
+        return _interrupted(signal.SIGTERM if isinstance(exc, interrupts.Terminated) else signal.SIGINT)
+
+
+def _interrupted(signum) -> int:
+    if signum == signal.SIGTERM:
+        print("triwheel: terminated (SIGTERM)", file=sys.stderr)
+        return EXIT_TERMINATED
+    print("triwheel: interrupted", file=sys.stderr)
+    return EXIT_INTERRUPTED
+
+
+def _main(argv) -> int:
+    try:
+        interrupts.forget()
         interrupts.install()            # SIGTERM too: rows flushed, summary written, temp folders removed
         parser = _build_parser()
         args = parser.parse_args(argv)
@@ -219,15 +241,17 @@ def main(argv=None) -> int:
     except BrokenPipeError:     # output piped into e.g. head
         return EXIT_OK
     except interrupts.Terminated:
-        print("triwheel: terminated (SIGTERM)", file=sys.stderr)
-        return EXIT_TERMINATED
+        return _interrupted(signal.SIGTERM)
     except KeyboardInterrupt:
-        print("triwheel: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return _interrupted(signal.SIGINT)
     except (SimulationError, RecordingError) as exc:    # a run failed (not the user's input)
+        if interrupts.received() is not None:
+            return _interrupted(interrupts.received())
         print(f"triwheel: error: {exc}", file=sys.stderr)
         return EXIT_FAILED
     except (TriwheelError, CosimError) as exc:
+        if interrupts.received() is not None:
+            return _interrupted(interrupts.received())
         print(f"triwheel: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:              # the machine, not the input: a full disk, a vanished folder

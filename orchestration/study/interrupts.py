@@ -29,15 +29,22 @@ def received():
     return _RECEIVED[0] if _RECEIVED else None
 
 
+def raise_received():
+    """Raise the interruption of the signal received (an error it caused is reported as it)."""
+    raise Terminated() if received() == signal.SIGTERM else KeyboardInterrupt()
+
+
 def forget() -> None:
     _RECEIVED.clear()
 
 
 def install() -> None:
-    """Handle SIGINT and SIGTERM from now on (main thread only; elsewhere nothing happens)."""
+    """Handle SIGINT and SIGTERM from now on (main thread only; elsewhere nothing happens). A signal
+    this process was started with ignored (``nohup``, a shell's background job) stays ignored."""
     if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, _handler)
-        signal.signal(signal.SIGTERM, _handler)
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            if signal.getsignal(signum) is not signal.SIG_IGN:
+                signal.signal(signum, _handler)
 
 
 @contextmanager

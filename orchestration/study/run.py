@@ -142,15 +142,19 @@ def _run_owned(system, out_dir, t_end, every, coupling, in_process, fmu_dir, pro
     try:
         make_slaves(system, in_process, fmu_dir, into=slaves)
         execution = Execution(system, slaves, coupling, coalesce)
-    except BaseException:
+    except BaseException as exc:
         for slave in slaves.values():          # free what was instantiated before the failure
             slave.terminate()
+        if not isinstance(exc, KeyboardInterrupt) and interrupts.received() is not None:
+            interrupts.raise_received()         # an interrupt inside an FMU's instantiation
         raise
     try:
         stop_tick = execution.stop_tick(t_end)
         params = parameter_values(system, slaves)
-    except BaseException:
+    except BaseException as exc:
         execution.terminate()
+        if not isinstance(exc, KeyboardInterrupt) and interrupts.received() is not None:
+            interrupts.raise_received()
         raise
     # every input is checked: from here on the folder is this run's
     outcome = _Outcome()

@@ -1,0 +1,142 @@
+"""A run owns its results folder: refused while another runs, untouched by an input error,
+summary.json says "running" then how the run ended (SIGTERM, an interrupt inside a component,
+a full disk); Ctrl-C in start-up prints no traceback; temporary folders go with the process."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from triwheel.orchestration import run_system, section_v_system
+from triwheel.orchestration.core.errors import SimulationError
+from triwheel.orchestration.study import interrupts, run as run_module
+from triwheel.orchestration.study.cli import main
+from triwheel.orchestration.study.results_folder import owned
+
+CLI = [sys.executable, "-m", "triwheel.orchestration.entry"]
+
+
+def test_a_second_run_into_a_busy_folder_is_refused(tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "results.csv").write_text("the other run's rows\n")
+    with owned(out):                                    # another run holds the folder
+        assert main(["run", "--in-process", "--t-end", "0.1", "--no-progress", "--out", str(out)]) == 2
+    assert "is in use by another run" in capsys.readouterr().err
+    assert (out / "results.csv").read_text() == "the other run's rows\n"
+
+
+def test_an_input_error_leaves_earlier_results_alone(tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    earlier = {n: f"earlier {n}\n" for n in ("results.csv", "summary.json", "parameters.json")}
+    for name, text in earlier.items():
+        (out / name).write_text(text)
+    for argv in (["--record-interval", "0.0015"], ["--set", "Plant.m=-1"], ["--t-end", "1e12"]):
+        code = main(["run", "--in-process", "--t-end", "0.1", "--no-progress", "--out", str(out)] + argv)
+        assert code == 2, argv
+    err = capsys.readouterr().err
+    assert "limited to 86400 s of simulated time" in err
+    assert {n: (out / n).read_text() for n in earlier} == earlier
+
+
+def test_summary_says_running_while_the_run_runs(tmp_path, monkeypatch):
+    seen = []
+    real_run = run_module.Execution.run
+
+    def spy(self, *args, **kwargs):
+        seen.append(json.loads((tmp_path / "summary.json").read_text())["status"])
+        return real_run(self, *args, **kwargs)
+    monkeypatch.setattr(run_module.Execution, "run", spy)
+    result = run_system(section_v_system(), tmp_path, t_end=0.2, in_process=True, progress=False, figures=False)
+    assert seen == ["running"] and result.summary["status"] == "ok"
+    assert json.loads((tmp_path / "summary.json").read_text())["status"] == "ok"
+
+
+def test_an_interrupt_inside_a_component_is_an_interruption(tmp_path, monkeypatch):
+    """pythonfmu catches a KeyboardInterrupt raised in the FMU's Python code and returns an error
+    status: the run sees a failed call. With the signal received, that is an interruption."""
+    real_run = run_module.Execution.run
+
+    def interrupted_inside(self, *args, **kwargs):
+        interrupts._RECEIVED.append(signal.SIGINT)          # what the handler does first
+        raise SimulationError("Plant", "fmi2DoStep", 0.1, "KeyboardInterrupt()")
+    monkeypatch.setattr(run_module.Execution, "run", interrupted_inside)
+    with pytest.raises(KeyboardInterrupt):
+        run_system(section_v_system(), tmp_path, t_end=0.2, in_process=True, progress=False)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and summary["error"] == "interrupted (SIGINT)"
+    monkeypatch.setattr(run_module.Execution, "run", real_run)
+
+
+def test_a_failed_summary_write_is_exit_1_with_a_message(tmp_path, monkeypatch, capsys):
+    real_write = run_module._write_json
+
+    def full_disk(path, data, sort_keys=False):
+        if path.name == "summary.json" and data.get("status") != "running":
+            raise OSError(28, "No space left on device")
+        real_write(path, data, sort_keys)
+    monkeypatch.setattr(run_module, "_write_json", full_disk)
+    result = run_system(section_v_system(), tmp_path, t_end=0.2, in_process=True, progress=False, figures=False)
+    assert result.exit_code == 1
+    assert "cannot write the summary: No space left on device" in capsys.readouterr().err
+
+
+def _wait_running(out, proc, timeout=120):
+    deadline = time.time() + timeout
+    while True:
+        try:
+            if json.loads((out / "summary.json").read_text())["status"] == "running" and \
+                    (out / "results.csv").stat().st_size > 70_000:         # a flush or two written
+                return
+        except (OSError, ValueError, KeyError):
+            pass
+        assert time.time() < deadline and proc.poll() is None, proc.communicate()[1].decode()
+        time.sleep(0.05)
+
+
+def test_sigterm_is_an_interruption_with_rows_flushed_and_exit_143(tmp_path):
+    out = tmp_path / "run"
+    env = {**os.environ, "TMPDIR": str(tmp_path)}
+    proc = subprocess.Popen(CLI + ["run", "--in-process", "--t-end", "900", "--out", str(out), "--no-progress"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+    _wait_running(out, proc)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 143
+    assert "Traceback" not in proc.stderr.read().decode()
+    lines = (out / "results.csv").read_text().splitlines()
+    assert len(lines[-1].split(",")) == len(lines[0].split(","))               # complete rows only
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and summary["error"] == "interrupted (SIGTERM)"
+    assert float(lines[-1].split(",")[0]) == pytest.approx(summary["t_reached_s"], abs=1e-9)
+
+
+@pytest.mark.parametrize("delay", [0.4, 1.0, 2.0])   # from 0.4 s: after Python's own start-up
+def test_ctrl_c_during_start_up_prints_no_traceback(tmp_path, delay):
+    proc = subprocess.Popen(CLI + ["run", "--in-process", "--t-end", "1", "--out", str(tmp_path / "o"),
+                                   "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    time.sleep(delay)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode in (0, 130), err.decode()        # 0: it finished before the signal
+    assert "Traceback" not in err.decode()
+
+
+@pytest.mark.fmu
+def test_temp_folders_go_with_an_fmu_run_ended_by_sigterm(tmp_path, fmu_dir):
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    out = tmp_path / "run"
+    proc = subprocess.Popen(CLI + ["run", "--t-end", "900", "--out", str(out), "--no-progress",
+                                   "--fmu-dir", str(fmu_dir)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env={**os.environ, "TMPDIR": str(scratch)})
+    _wait_running(out, proc)
+    assert any(p.name.startswith("triwheel_") for p in scratch.iterdir())      # the extractions exist ...
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 143
+    assert list(scratch.iterdir()) == []                                        # ... and are gone
