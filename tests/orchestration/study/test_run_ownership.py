@@ -18,7 +18,9 @@ from triwheel.orchestration.study import interrupts, run as run_module
 from triwheel.orchestration.study.cli import main
 from triwheel.orchestration.study.results_folder import owned
 
-CLI = [sys.executable, "-m", "triwheel.orchestration.entry"]
+#: The console script (as a user starts it); ``python -m`` adds runpy's own handling of Ctrl-C.
+_SCRIPT = Path(sys.executable).with_name("triwheel")
+CLI = [str(_SCRIPT)] if _SCRIPT.is_file() else [sys.executable, "-m", "triwheel.orchestration.entry"]
 
 
 def test_a_second_run_into_a_busy_folder_is_refused(tmp_path, capsys):
