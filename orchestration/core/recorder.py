@@ -43,6 +43,7 @@ class CsvRecorder:
         self.columns = ["time"] + [f"{n}.{v}" for n, outs in zip(names, outputs) for v in outs]
         self._flat = []                                   # values not yet handed to the writer, row after row
         self._rows = 0                                    # rows recorded so far
+        self.last_time = None                             # time of the last row
         self._flush_every = max(1, round(FLUSH_INTERVAL_S / base_step))
         self._final_every = max(1, round(FINAL_FLUSH_INTERVAL_S / base_step))
         self._final_from = None if stop_tick is None else stop_tick - self._flush_every
@@ -69,6 +70,7 @@ class CsvRecorder:
     def observe(self, k: int, t: float, values) -> None:
         t0 = perf_counter()
         self._rows += 1
+        self.last_time = t
         flat = self._flat
         flat.append(t)
         for vals in values:

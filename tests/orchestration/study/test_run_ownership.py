@@ -115,7 +115,8 @@ def test_sigterm_is_an_interruption_with_rows_flushed_and_exit_143(tmp_path):
     assert len(lines[-1].split(",")) == len(lines[0].split(","))               # complete rows only
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "interrupted" and summary["error"] == "interrupted (SIGTERM)"
-    assert float(lines[-1].split(",")[0]) == pytest.approx(summary["t_reached_s"], abs=1e-9)
+    assert float(lines[-1].split(",")[0]) == summary["t_last_row_s"]           # the summary says where it ends
+    assert 0 < summary["t_last_row_s"] <= summary["t_reached_s"] < 900
 
 
 @pytest.mark.parametrize("delay", [0.4, 1.0, 2.0])   # from 0.4 s: after Python's own start-up
