@@ -43,12 +43,26 @@ def fits(value, type_name_: str) -> bool:
         return isinstance(value, (int, float)) and isfinite(value)
     if type_name_ in ("Integer", "Enumeration"):
         return isinstance(value, int) and INTEGER_MIN <= value <= INTEGER_MAX
+    if type_name_ == "String":
+        return isinstance(value, str) and _utf8(value)
     return isinstance(value, _PYTHON.get(type_name_, object))
+
+
+def _utf8(text: str) -> bool:
+    """True if ``text`` encodes as UTF-8 (a command-line argument with other bytes holds surrogates)."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
 
 
 def parse(text: str, type_name_: str, where: str):
     """``text`` as a value of type ``type_name_``; :class:`BadValueError` names ``where`` otherwise."""
     if type_name_ == "String":
+        if not _utf8(text):
+            raise BadValueError(f"{where}: {text!r} is not valid UTF-8 (FMI strings are UTF-8; a file name "
+                                "with other bytes cannot be passed: rename the file)")
         return text
     if type_name_ == "Boolean":
         low = text.strip().lower()

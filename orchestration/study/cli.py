@@ -82,8 +82,6 @@ def _overrides(args, system, types):
     if args.noise:
         out.setdefault(NOISE_PARAMETER[0], {})[NOISE_PARAMETER[1]] = True
     if args.seed is not None:
-        if not 0 <= args.seed <= INTEGER_MAX:
-            raise BadUsageError(f"--seed {args.seed}: must be in [0, {INTEGER_MAX}] (an FMI Integer)")
         out.setdefault(SEED_PARAMETER[0], {})[SEED_PARAMETER[1]] = args.seed
     return out
 
@@ -101,6 +99,8 @@ def _load(path):
 
 
 def _cmd_run(args):
+    if args.seed is not None and not 0 <= args.seed <= INTEGER_MAX:     # before any FMU is built or loaded
+        raise BadUsageError(f"--seed {args.seed}: must be in [0, {INTEGER_MAX}] (an FMI Integer)")
     system, connectors = _load(args.system)
     check_duration(system.stop_time if args.t_end is None else args.t_end, system.start_time)
     fmu_dir = None if args.in_process else _fmus_for(system, args.fmu_dir)

@@ -5,6 +5,8 @@ kind (its FMU's model identifier) is one of the components' runs in process thro
 builder, wrapped as a core :class:`~triwheel.orchestration.core.block_slave.BlockSlave`.
 """
 
+import warnings
+
 from ...components.configure import BUILDERS, PARAMETERS, defaults
 from ...components.errors import TriwheelError
 from ..core.block_slave import BlockSlave
@@ -28,9 +30,14 @@ def check_parameters(system) -> None:
     for c in system.components:
         if c.kind in BUILDERS:
             try:
-                BUILDERS[c.kind](dict(c.parameters))
+                with warnings.catch_warnings():        # an extreme value's numpy warnings: the error says it
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    BUILDERS[c.kind](dict(c.parameters))
             except TriwheelError as exc:
                 raise BadSystemError(f"{system.origin}: component {c.name}: {exc}") from None
+            except (ArithmeticError, ValueError) as exc:    # a value the component did not check (numpy, scipy)
+                raise BadSystemError(f"{system.origin}: component {c.name}: its parameters cannot be used "
+                                     f"({type(exc).__name__}: {exc})") from None
 
 
 def in_process_slave(component) -> BlockSlave:

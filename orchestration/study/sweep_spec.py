@@ -46,6 +46,10 @@ from ..core.errors import BadValueError
 from ..core.timegrid import whole_steps
 from ..core.values import coerce
 
+#: Most runs one sweep may hold (each axis, and all axes combined): a bigger spec is almost surely a
+#: typo (a step of 1e-9), and its points alone would exhaust the memory before the first run.
+MAX_RUNS = 100_000
+
 #: Plant masses that a plant-uncertainty axis scales (the inertias I_1..I_m derive from them).
 PLANT_MASSES = ("m_p", "m_p_edge", "m_w", "m_w_rim")
 
@@ -227,6 +231,12 @@ def _only(table, allowed, where):
             _fail(f"{where}.{key}", f"unknown key {key!r} (expected: {', '.join(allowed)})")
 
 
+def _check_size(count, where):
+    if count > MAX_RUNS:
+        _fail(where, f"{count} runs: more than the limit of {MAX_RUNS} runs a sweep may hold "
+                     "(MAX_RUNS; split the sweep, or check the step)")
+
+
 def _range_values(table, type_name, where):
     _only(table, ("start", "stop", "step", "num"), where)
     integer = type_name == "Integer"
@@ -239,15 +249,21 @@ def _range_values(table, type_name, where):
             _fail(f"{where}.num", f"{num!r} must be >= 1 (an empty axis)")
         if integer:
             _fail(where, "num is for Real axes; an Integer range takes a step")
+        _check_size(num, f"{where}.num")
         return [float(v) for v in np.linspace(start, stop, num)]
     step = _number(table, "step", where, integer) if "step" in table else (1 if integer else None)
     if step is None:
         _fail(where, "a Real range needs step or num")
     if not step > 0:
         _fail(f"{where}.step", f"{step!r} must be > 0")
-    count = math.floor((stop - start) / step * (1 + RANGE_TOLERANCE) + RANGE_TOLERANCE) + 1
+    ratio = (stop - start) / step
+    if not math.isfinite(ratio):
+        _fail(where, f"start {start!r}, stop {stop!r}, step {step!r}: not a finite number of runs")
+    _check_size(ratio, where)
+    count = math.floor(ratio * (1 + RANGE_TOLERANCE) + RANGE_TOLERANCE) + 1
     if count < 1:
         _fail(where, f"empty axis: stop {stop!r} < start {start!r}")
+    _check_size(count, where)
     if integer:
         return [start + k * step for k in range(count)]
     return [round(start + k * step, 12) for k in range(count)]
@@ -270,6 +286,7 @@ def _random_values(table, type_name, where, name, default_seed):
     n = _number(table, "n", where, integer=True)
     if n < 1:
         _fail(f"{where}.n", f"{n!r} must be >= 1 (an empty axis)")
+    _check_size(n, f"{where}.n")
     a, b = (_number(table, k, where, integer=dist == "integers") for k in DISTRIBUTIONS[dist])
     seed = _number(table, "seed", where, integer=True) if "seed" in table else None
     if seed is not None and seed < 0:
@@ -412,6 +429,7 @@ def _points(axes, groups, where):
         if len(set(lengths.values())) > 1:
             _fail(where, "zipped axes differ in length: " + ", ".join(f"{n} ({k})" for n, k in lengths.items()))
         blocks.append([{n: by_name[n].values[i] for n in g} for i in range(len(by_name[g[0]].values))])
+    _check_size(math.prod(len(b) for b in blocks), where)
     points = []
     for i, combo in enumerate(itertools.product(*blocks)):
         merged = {}
