@@ -17,6 +17,7 @@ from pathlib import Path
 
 from ...components.errors import TriwheelError
 from .errors import BadUsageError
+from ..core.errors import CosimError
 from .run import run_system
 from .scenario import section_v_system
 
@@ -90,11 +91,15 @@ def _wall(summary) -> float:
 
 def _one(system, t_end, coupling, in_process, fmu_dir, work):
     out = Path(tempfile.mkdtemp(dir=work))
-    result = run_system(system, out, t_end=t_end, coupling=coupling, in_process=in_process, fmu_dir=fmu_dir,
-                        progress=False)
+    kind = f"{coupling} {'in-process' if in_process else 'FMU'} run"
+    try:
+        result = run_system(system, out, t_end=t_end, coupling=coupling, in_process=in_process, fmu_dir=fmu_dir,
+                            progress=False)
+    except (TriwheelError, CosimError) as exc:      # refused before it ran (an FMU that does not load ...)
+        raise MeasurementFailed(f"{kind} failed: {exc}") from None
     s = result.summary
     if s["status"] != "ok":
-        raise MeasurementFailed(f"{coupling} {'in-process' if in_process else 'FMU'} run failed: {s['error']}")
+        raise MeasurementFailed(f"{kind} failed: {s['error']}")
     return s
 
 

@@ -63,3 +63,14 @@ def test_a_failed_run_exits_1_and_keeps_what_was_measured(fmu_dir, tmp_path, mon
     # the in-process run before the failed FMU run is kept
     assert list(report["completed_runs_wall_time_s"]) == ["in_process"]
     assert len(report["completed_runs_wall_time_s"]["in_process"]) == 1
+
+
+def test_a_run_refused_before_it_starts_is_a_failed_measurement_exit_1(fmu_dir, tmp_path, monkeypatch, capsys):
+    from triwheel.orchestration.core.errors import BadSystemError
+    from triwheel.orchestration.study import bench
+
+    def refused(*args, **kwargs):              # e.g. an FMU that cannot be loaded on this machine
+        raise BadSystemError("component Plant: Plant.fmu cannot be loaded: injected")
+    monkeypatch.setattr(bench, "run_system", refused)
+    assert main(["bench", "--quick", "--fmu-dir", str(fmu_dir)]) == 1
+    assert "sampled in-process run failed: component Plant: Plant.fmu cannot be loaded" in capsys.readouterr().err
