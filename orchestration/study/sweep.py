@@ -23,8 +23,10 @@ from pathlib import Path
 
 from ...components.errors import TriwheelError
 from .errors import BadUsageError
+from .results_folder import owned
 from .run import run_system
 from ..core.scratch import scratch_dir
+from ..core.ssp import SSD_NAME, write_ssd
 
 HELP = "run a sweep (Monte-Carlo, gains, rates) of FMU co-simulations on Dask"
 EXIT_OK, EXIT_SOME_FAILED = 0, 1
@@ -65,9 +67,10 @@ def fmu_bundle(system, fmu_dir) -> tuple:
     file name (what a worker finds in the folder it writes the bundle to)."""
     from dataclasses import replace
     from ..core.fmu_slave import resolve_fmu
-    files, comps = {}, []
+    files, comps, sources = {}, [], {}
     for c in system.components:
         path = resolve_fmu(c, system, fmu_dir)
+        sources[c.name] = str(path.resolve())
         data = path.read_bytes()
         if files.get(path.name, data) != data:
             raise BadUsageError(f"{system.origin}: two components use different FMU files named {path.name!r}")
@@ -76,7 +79,9 @@ def fmu_bundle(system, fmu_dir) -> tuple:
     h = hashlib.sha256()
     for name in sorted(files):
         h.update(name.encode() + hashlib.sha256(files[name]).digest())
-    return {"digest": h.hexdigest(), "files": files}, replace(system, components=tuple(comps))
+    # sources: the client's files, named in the SystemStructure.ssd a run sends back (so that
+    # `triwheel run OUT/runs/NNNN` finds them; the worker's folder is gone by then)
+    return {"digest": h.hexdigest(), "files": files, "sources": sources}, replace(system, components=tuple(comps))
 
 
 def materialize(bundle: dict) -> Path:
@@ -121,6 +126,8 @@ def execute_run(task: dict, bundle: dict) -> dict:
                 summary = {"status": "failed", "error": str(exc)}
             except Exception as exc:            # noqa: BLE001 - any failure of one run is that run's row
                 summary = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+            if (tmp / SSD_NAME).is_file() and bundle.get("sources"):
+                write_ssd(task["system"], tmp / SSD_NAME, sources=bundle["sources"])
             files = {n: (tmp / n).read_text() for n in KEPT_FILES if (tmp / n).is_file()}
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
@@ -245,6 +252,32 @@ class _Progress:
             self.bar.close()
 
 
+#: How often a run is submitted again after the cluster lost it (a worker died, the shared FMU data
+#: went with every worker that held it): such a failure is the cluster's, never journaled as the run's.
+INFRASTRUCTURE_RETRIES = 3
+
+
+class _Shared:
+    """The FMU bundle scattered to the workers, scattered again when the cluster has lost it (every
+    worker that held it died: their nannies restart them empty)."""
+
+    def __init__(self, client, bundle):
+        self.client, self.bundle = client, bundle
+        self._future = None
+
+    def future(self):
+        if self._future is None or self._future.status != "finished":
+            self.client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
+            [self._future] = self.client.scatter([self.bundle], broadcast=True, hash=False)
+        return self._future
+
+    def lost(self, used) -> None:
+        """A task that had ``used`` failed on the cluster: scatter again before the next submission
+        (once for all the tasks that failed with the same data)."""
+        if used is self._future:
+            self._future = None
+
+
 def _run_dir_name(index, total):
     return f"runs/{index:0{max(4, len(str(total - 1)))}d}"
 
@@ -268,16 +301,21 @@ def run_sweep(spec, out_dir, *, scheduler=None, workers=None, fmu_dir=None, resu
     Returns {"rows": rows by index, "table": files, "plots": files, "failed": n, "workers": n,
     "wall_time_s": s}. Ctrl-C leaves the journal and the sorted CSV of the finished runs.
     """
-    from argparse import Namespace
     if workers is not None and workers < 1:
         raise BadUsageError(f"--workers {workers}: must be >= 1")
-    from ...fmus.build import DEFAULT_FMU_DIR, ensure_built
-    from .sweep_table import JOURNAL, Table, make_row, read_journal
     out_dir = Path(out_dir)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise BadUsageError(f"--out {out_dir}: cannot be created: {exc.strerror}") from None
+    with owned(out_dir, "sweep"):
+        return _sweep_owned(spec, out_dir, scheduler, workers, fmu_dir, resume, progress, plots)
+
+
+def _sweep_owned(spec, out_dir, scheduler, workers, fmu_dir, resume, progress, plots) -> dict:
+    from argparse import Namespace
+    from ...fmus.build import DEFAULT_FMU_DIR, ensure_built
+    from .sweep_table import JOURNAL, Table, make_row, read_journal
     old_header, done = read_journal(out_dir / JOURNAL) if (out_dir / JOURNAL).exists() else ({}, {})
     if done and not resume:
         raise BadUsageError(f"--out {out_dir}: already holds a sweep; pass --resume to continue it, "
@@ -309,26 +347,43 @@ def run_sweep(spec, out_dir, *, scheduler=None, workers=None, fmu_dir=None, resu
     except (OSError, shutil.SameFileError):
         pass
     failed_before = sum(1 for r in table.rows.values() if r["status"] != "ok")
+    unfinished = {}                     # run index -> the cluster's last error (not journaled)
     if todo:
         bar = None
         pending = {}
         try:
             _check_workers(client)
             from dask.distributed import as_completed
-            [shared] = client.scatter([bundle], broadcast=True, hash=False)
+            shared = _Shared(client, bundle)
             tag = digest[:10] + "-" + os.urandom(4).hex()
             points = {p.index: p for p in todo}
-            for p, task in zip(todo, make_tasks(spec, base, todo)):
-                future = client.submit(execute_run, task, shared, key=f"triwheel-run-{tag}-{p.index}",
-                                       priority=-p.index, pure=False)
-                pending[future.key] = (future, p.index)
+            tasks = dict(zip((p.index for p in todo), make_tasks(spec, base, todo)))
+            attempts = {}
+
+            used = {}
+
+            def submit(index):
+                attempts[index] = attempts.get(index, 0) + 1
+                used[index] = shared.future()
+                future = client.submit(execute_run, tasks[index], used[index],
+                                       key=f"triwheel-run-{tag}-{index}-{attempts[index]}",
+                                       priority=-index, pure=False)
+                pending[future.key] = (future, index)
+                return future
+            queue = as_completed([submit(p.index) for p in todo])
             bar = _Progress(total, total - len(todo), failed_before, progress)
-            for future in as_completed([f for f, _ in pending.values()]):
+            for future in queue:
                 _, index = pending.pop(future.key)
                 try:
                     result = future.result()
-                except Exception as exc:        # noqa: BLE001 - the worker died (KilledWorker) or the task failed
-                    result = _failed_result(index, f"{type(exc).__name__}: {exc}")
+                except Exception as exc:        # noqa: BLE001 - the cluster's failure, not the run's (execute_run
+                    future.release()            # returns a run's own failure as its summary)
+                    if attempts[index] <= INFRASTRUCTURE_RETRIES:
+                        shared.lost(used[index])
+                        queue.add(submit(index))
+                    else:
+                        unfinished[index] = f"{type(exc).__name__}: {exc}"
+                    continue
                 future.release()
                 rel = _run_dir_name(index, total)
                 _keep_run(out_dir, rel, result)
@@ -360,8 +415,14 @@ def run_sweep(spec, out_dir, *, scheduler=None, workers=None, fmu_dir=None, resu
     if plots and rows:
         from .sweep_plots import make_plots
         plot_files = make_plots(rows, spec, out_dir / "plots")
-    return {"rows": rows, "table": files, "plots": plot_files, "workers": n_workers,
-            "failed": sum(1 for r in rows if r["status"] != "ok"), "wall_time_s": time.perf_counter() - t0}
+    if unfinished:
+        first = min(unfinished)
+        _note(f"{len(unfinished)} run(s) not completed: the cluster failed {INFRASTRUCTURE_RETRIES + 1} times "
+              f"under each (run {first}: {unfinished[first][:200]}); they are not in the journal: "
+              "continue with --resume")
+    return {"rows": rows, "table": files, "plots": plot_files, "workers": n_workers, "unfinished": sorted(unfinished),
+            "failed": sum(1 for r in rows if r["status"] != "ok") + len(unfinished),
+            "wall_time_s": time.perf_counter() - t0}
 
 
 def run(args) -> int:

@@ -188,3 +188,45 @@ def test_ctrl_c_keeps_finished_rows_and_resume_completes_the_same_table(fmu_dir,
     assert code == 0
     assert _model_columns(read_csv(out / "sweep.csv")) == _model_columns(read_csv(tmp_path / "whole" / "sweep.csv"))
     assert main(["sweep", str(spec), "--out", str(out), "--no-progress"]) == 2     # no silent overwrite
+
+
+def _worker_processes():
+    """The local cluster's worker processes: this process's children that multiprocessing spawned."""
+    import psutil
+    return [p for p in psutil.Process().children(recursive=True)
+            if "multiprocessing" in " ".join(p.cmdline()) and "resource_tracker" not in " ".join(p.cmdline())]
+
+
+@pytest.mark.slow
+def test_killing_every_worker_mid_sweep_loses_no_run(fmu_dir, tmp_path):
+    """Every worker process killed twice (their nannies restart them, without the scattered FMU
+    data): the runs they held are submitted again, none is journaled as failed, and the table is
+    that of an undisturbed sweep."""
+    import threading
+    spec = tmp_path / "eight.toml"
+    spec.write_text('[sweep]\nt_end = 1.0\n[fixed]\n"KinematicCompensator.noise" = true\n'
+                    '[axes]\n"KinematicCompensator.seed" = { range = { start = 1, stop = 8 } }\n')
+    out, kills = tmp_path / "killed", []
+
+    def killer():
+        for after in (1, 4):                       # rows journaled before each kill
+            deadline = time.monotonic() + 300
+            while time.monotonic() < deadline:
+                if (out / "journal.jsonl").exists() and len(read_journal(out / "journal.jsonl")[1]) >= after:
+                    break
+                time.sleep(0.05)
+            victims = _worker_processes()
+            for p in victims:
+                p.kill()
+            kills.append(len(victims))
+            time.sleep(2.0)                        # let the nannies notice before the next round
+    thread = threading.Thread(target=killer, daemon=True)
+    thread.start()
+    result = run_sweep(read_spec(spec), out, workers=2, fmu_dir=fmu_dir)
+    thread.join(timeout=60)
+    assert kills and all(n >= 1 for n in kills), kills
+    rows = read_csv(out / "sweep.csv")
+    assert [r["status"] for r in rows] == ["ok"] * 8 and result["unfinished"] == []
+    calm = run_sweep(read_spec(spec), tmp_path / "calm", workers=2, fmu_dir=fmu_dir)
+    assert calm["failed"] == 0
+    assert _model_columns(rows) == _model_columns(read_csv(tmp_path / "calm" / "sweep.csv"))
