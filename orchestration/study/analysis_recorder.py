@@ -35,6 +35,7 @@ class AnalysisRecorder:
         self.stride = 1                    # keep every stride-th observation
         self._seen = 0
         self._last = None                  # the last observation, if it was not kept (the stop time's)
+        self.last_time = None              # time of the last observation
         self.busy = 0.0
 
     @property
@@ -49,6 +50,7 @@ class AnalysisRecorder:
     def observe(self, k: int, t: float, values) -> None:
         t0 = perf_counter()
         seen, self._seen = self._seen, self._seen + 1
+        self.last_time = t
         if seen % self.stride:
             self._last = (t, [values[i][p] for i, p, _ in self._where])
         else:

@@ -217,7 +217,8 @@ def _run_owned(system, out_dir, t_end, every, coupling, in_process, fmu_dir, pro
             "fmu_time_s": stats.component_time_s if stats else {},
             "recorder_time_s": analysis.busy + (recorder.busy if recorder else 0.0),
             "recorder_wait_time_s": recorder.wait if recorder else 0.0,
-            "t_last_row_s": recorder.last_time if recorder else None,     # results.csv ends there
+            # the last recorded row's time (results.csv ends there)
+            "t_last_row_s": recorder.last_time if recorder else analysis.last_time,
             "analysis_interval_s": analysis.interval_ticks * system.base_step,
             "status": outcome.status, "error": outcome.error, "analysis_error": outcome.analysis_error,
         })

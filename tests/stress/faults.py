@@ -1,0 +1,180 @@
+"""Stress under faults: signals at random moments, concurrent first runs, Dask workers killed.
+
+Not part of the default test run (it takes many minutes). Usage:
+
+    python3 tests/stress/faults.py [--signals 100] [--rounds 20] [--sweeps 1] [--seed 0]
+
+- signals: FMU runs (``--t-end 20``) sent SIGINT or SIGTERM at a random moment (from start-up
+  to the end of the run). Each must end 130 or 143 (or 0 if it finished first) with no
+  traceback; once the run has taken its folder, summary.json says "interrupted" with the
+  signal, results.csv ends in a complete row at ``t_last_row_s``; no temporary folder is left.
+- rounds: three first runs started together into a fresh FMU folder: all exit 0 and write
+  the same CSV.
+- sweeps: an 8-run sweep on 2 local workers whose worker processes are all killed twice
+  mid-way: every run ok, the same table as an undisturbed sweep.
+Prints a JSON report; exit 1 if any case broke its rule.
+"""
+
+import argparse
+import json
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections import Counter
+from pathlib import Path
+
+SCRIPT = Path(sys.executable).with_name("triwheel")
+CLI = [str(SCRIPT)] if SCRIPT.is_file() else [sys.executable, "-m", "triwheel.orchestration.entry"]
+
+
+def _check_interrupted(out: Path, code: int, err: str) -> str:
+    """'' if the run's folder says what its exit code says, else what is wrong."""
+    if "Traceback" in err:
+        return "traceback: " + err[-300:]
+    if code == 0:
+        return ""
+    if code not in (130, 143):
+        return f"exit {code}: {err[-300:]}"
+    summary_file = out / "summary.json"
+    if not summary_file.exists():
+        return ""                                  # before the run took the folder: nothing written
+    summary = json.loads(summary_file.read_text())
+    want = "interrupted (SIGINT)" if code == 130 else "interrupted (SIGTERM)"
+    if summary.get("status") != "interrupted" or summary.get("error") != want:
+        return f"summary says {summary.get('status')!r} / {summary.get('error')!r}, exit {code}"
+    lines = (out / "results.csv").read_text().splitlines() if (out / "results.csv").exists() else []
+    if lines and len(lines) > 1:
+        if len(lines[-1].split(",")) != len(lines[0].split(",")):
+            return "results.csv ends inside a row"
+        if float(lines[-1].split(",")[0]) != summary.get("t_last_row_s"):
+            return f"results.csv ends at {lines[-1].split(',')[0]}, summary says {summary.get('t_last_row_s')}"
+    return ""
+
+
+def signals(n, fmus, work, rng):
+    counts, problems = Counter(), []
+    scratch = work / "scratch"
+    scratch.mkdir()
+    env = {**os.environ, "TMPDIR": str(scratch)}
+    for i in range(n):
+        out = work / f"sig{i}"
+        sig = rng.choice((signal.SIGINT, signal.SIGTERM))
+        delay = rng.uniform(0.2, 8.0)
+        proc = subprocess.Popen(CLI + ["run", "--t-end", "20", "--fmu-dir", str(fmus), "--out", str(out),
+                                       "--no-progress"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+        time.sleep(delay)
+        if proc.poll() is None:
+            proc.send_signal(sig)
+        err = proc.communicate(timeout=300)[1].decode("utf-8", "replace")
+        started = (out / "summary.json").exists()
+        counts[f"exit {proc.returncode}" + ("" if started or proc.returncode == 0 else " (before the run)")] += 1
+        problem = _check_interrupted(out, proc.returncode, err)
+        if problem:
+            problems.append(f"run {i} ({sig.name} after {delay:.2f} s): {problem}")
+        shutil.rmtree(out, ignore_errors=True)
+    left = sorted(p.name for p in scratch.iterdir())
+    if left:
+        problems.append(f"temporary folders left: {left[:5]} ({len(left)})")
+    return {"runs": n, "outcomes": dict(counts), "problems": problems}
+
+
+def first_runs(rounds, work):
+    problems = []
+    for r in range(rounds):
+        fmus = work / f"fresh{r}" / "fmus"          # a fresh checkout: nothing built yet
+        procs = [subprocess.Popen(CLI + ["run", "--t-end", "1", "--fmu-dir", str(fmus), "--out",
+                                         str(work / f"fresh{r}" / f"out{j}"), "--no-progress"],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE) for j in range(3)]
+        codes = [(p.wait(timeout=900), p.stderr.read().decode("utf-8", "replace")) for p in procs]
+        if any(c != 0 for c, _ in codes):
+            problems.append(f"round {r}: exits {[c for c, _ in codes]}: " +
+                            " | ".join(e.strip().splitlines()[-1] for c, e in codes if c and e.strip()))
+            continue
+        csvs = {(work / f"fresh{r}" / f"out{j}" / "results.csv").read_bytes() for j in range(3)}
+        if len(csvs) != 1:
+            problems.append(f"round {r}: the three CSVs differ")
+        shutil.rmtree(work / f"fresh{r}", ignore_errors=True)
+    return {"rounds": rounds, "problems": problems}
+
+
+def _worker_processes():
+    import psutil
+    return [p for p in psutil.Process().children(recursive=True)
+            if "multiprocessing" in " ".join(p.cmdline()) and "resource_tracker" not in " ".join(p.cmdline())]
+
+
+def sweep_kills(n, fmus, work):
+    from triwheel.orchestration.study.sweep import run_sweep
+    from triwheel.orchestration.study.sweep_spec import read_spec
+    from triwheel.orchestration.study.sweep_table import is_timing, read_csv, read_journal
+    spec = work / "eight.toml"
+    spec.write_text('[sweep]\nt_end = 1.0\n[fixed]\n"KinematicCompensator.noise" = true\n'
+                    '[axes]\n"KinematicCompensator.seed" = { range = { start = 1, stop = 8 } }\n')
+    model = lambda rows: [{k: v for k, v in r.items() if not is_timing(k)} for r in rows]    # noqa: E731
+    calm_out = work / "calm"
+    run_sweep(read_spec(spec), calm_out, workers=2, fmu_dir=fmus)
+    calm = model(read_csv(calm_out / "sweep.csv"))
+    problems, kills = [], []
+    for s in range(n):
+        out = work / f"killed{s}"
+
+        def killer():
+            for after in (1, 4):
+                deadline = time.monotonic() + 300
+                while time.monotonic() < deadline and not (
+                        (out / "journal.jsonl").exists() and len(read_journal(out / "journal.jsonl")[1]) >= after):
+                    time.sleep(0.05)
+                victims = _worker_processes()
+                for p in victims:
+                    p.kill()
+                kills.append(len(victims))
+                time.sleep(2.0)
+        thread = threading.Thread(target=killer, daemon=True)
+        thread.start()
+        result = run_sweep(read_spec(spec), out, workers=2, fmu_dir=fmus)
+        thread.join(timeout=60)
+        rows = read_csv(out / "sweep.csv")
+        if result["unfinished"] or [r["status"] for r in rows] != ["ok"] * 8:
+            problems.append(f"sweep {s}: statuses {[r['status'] for r in rows]}, unfinished {result['unfinished']}")
+        elif model(rows) != calm:
+            problems.append(f"sweep {s}: the table differs from the undisturbed one")
+    return {"sweeps": n, "workers_killed_per_round": kills, "problems": problems}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--signals", type=int, default=100)
+    ap.add_argument("--rounds", type=int, default=20)
+    ap.add_argument("--sweeps", type=int, default=1)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    rng = random.Random(args.seed)
+    work = Path(tempfile.mkdtemp(prefix="triwheel-faults-"))
+    fmus = work / "fmus"
+    subprocess.run(CLI + ["build", "--out", str(fmus)], check=True, capture_output=True)
+    report = {}
+    t0 = time.monotonic()
+    if args.signals:
+        report["signals"] = signals(args.signals, fmus, work, rng)
+    if args.rounds:
+        report["first_runs"] = first_runs(args.rounds, work)
+    if args.sweeps:
+        report["sweep_kills"] = sweep_kills(args.sweeps, fmus, work)
+    report["wall_time_s"] = round(time.monotonic() - t0, 1)
+    print(json.dumps(report, indent=2))
+    bad = sum(len(v["problems"]) for v in report.values() if isinstance(v, dict))
+    if bad:
+        print(f"kept for inspection: {work}", file=sys.stderr)
+    else:
+        shutil.rmtree(work, ignore_errors=True)
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
