@@ -10,8 +10,8 @@ the default 10 ms interval keeps all its 4 501 rows, so its summary is that of e
 from array import array
 from time import perf_counter
 
-#: Rows kept at most (about 13 columns of 8 bytes: 21 MB at most).
-MAX_ROWS = 200_000
+#: Rows kept at most (13 columns of 8 bytes: 5.2 MB; a run of up to 500 s at 10 ms keeps every row).
+MAX_ROWS = 50_000
 
 
 def role_columns(roles: dict) -> list:
