@@ -4,8 +4,8 @@ Not part of the default test run (it takes many minutes). Usage:
 
     python3 tests/stress/faults.py [--signals 100] [--rounds 20] [--sweeps 1] [--seed 0]
 
-- signals: FMU runs (``--t-end 20``) sent SIGINT or SIGTERM at a random moment (from start-up
-  to the end of the run). Each must end 130 or 143 (or 0 if it finished first) with no
+- signals: FMU runs (``--t-end 20``) sent SIGINT or SIGTERM at a random moment: a quarter
+  in the first 3 s of start-up, the others within 3 s of the run taking its folder. Each must end 130 or 143 (or 0 if it finished first) with no
   traceback; once the run has taken its folder, summary.json says "interrupted" with the
   signal, results.csv ends in a complete row at ``t_last_row_s``; no temporary folder is left.
 - rounds: three first runs started together into a fresh FMU folder: all exit 0 and write
@@ -65,9 +65,13 @@ def signals(n, fmus, work, rng):
     for i in range(n):
         out = work / f"sig{i}"
         sig = rng.choice((signal.SIGINT, signal.SIGTERM))
-        delay = rng.uniform(0.2, 8.0)
+        in_start_up = i % 4 == 0                   # a quarter in start-up, the rest while the run runs
+        delay = rng.uniform(0.2, 3.0) if in_start_up else rng.uniform(0.0, 3.0)
         proc = subprocess.Popen(CLI + ["run", "--t-end", "20", "--fmu-dir", str(fmus), "--out", str(out),
                                        "--no-progress"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+        if not in_start_up:                        # from the moment the run has taken its folder
+            while proc.poll() is None and not (out / "summary.json").exists():
+                time.sleep(0.01)
         time.sleep(delay)
         if proc.poll() is None:
             proc.send_signal(sig)
