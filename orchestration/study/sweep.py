@@ -257,6 +257,10 @@ class _Progress:
 INFRASTRUCTURE_RETRIES = 3
 
 
+class ClusterGone(RuntimeError):
+    """The cluster has no worker left to run on."""
+
+
 class _Shared:
     """The FMU bundle scattered to the workers, scattered again when the cluster has lost it (every
     worker that held it died: their nannies restart them empty)."""
@@ -266,9 +270,14 @@ class _Shared:
         self._future = None
 
     def future(self):
+        """The scattered bundle; :class:`ClusterGone` if no worker is there to hold it."""
         if self._future is None or self._future.status != "finished":
-            self.client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
-            [self._future] = self.client.scatter([self.bundle], broadcast=True, hash=False)
+            try:
+                self.client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
+                [self._future] = self.client.scatter([self.bundle], broadcast=True, hash=False)
+            except Exception as exc:      # noqa: BLE001 - WorkerStartTimeoutError, TimeoutError, CommClosedError ...
+                raise ClusterGone(f"no worker came back within {WORKER_TIMEOUT_S:.0f} s "
+                                  f"({type(exc).__name__}: {exc})") from None
         return self._future
 
     def lost(self, used) -> None:
@@ -378,11 +387,15 @@ def _sweep_owned(spec, out_dir, scheduler, workers, fmu_dir, resume, progress, p
                     result = future.result()
                 except Exception as exc:        # noqa: BLE001 - the cluster's failure, not the run's (execute_run
                     future.release()            # returns a run's own failure as its summary)
-                    if attempts[index] <= INFRASTRUCTURE_RETRIES:
-                        shared.lost(used[index])
-                        queue.add(submit(index))
-                    else:
+                    if attempts[index] > INFRASTRUCTURE_RETRIES:
                         unfinished[index] = f"{type(exc).__name__}: {exc}"
+                        continue
+                    shared.lost(used[index])
+                    try:
+                        queue.add(submit(index))
+                    except ClusterGone as gone:   # stop: what is left is not journaled, --resume runs it
+                        unfinished.update({i: str(gone) for i in [index] + [i for _, i in pending.values()]})
+                        break
                     continue
                 future.release()
                 rel = _run_dir_name(index, total)
@@ -417,9 +430,8 @@ def _sweep_owned(spec, out_dir, scheduler, workers, fmu_dir, resume, progress, p
         plot_files = make_plots(rows, spec, out_dir / "plots")
     if unfinished:
         first = min(unfinished)
-        _note(f"{len(unfinished)} run(s) not completed: the cluster failed {INFRASTRUCTURE_RETRIES + 1} times "
-              f"under each (run {first}: {unfinished[first][:200]}); they are not in the journal: "
-              "continue with --resume")
+        _note(f"{len(unfinished)} run(s) not completed because the cluster failed (run {first}: "
+              f"{unfinished[first][:200]}); they are not in the journal: continue with --resume")
     return {"rows": rows, "table": files, "plots": plot_files, "workers": n_workers, "unfinished": sorted(unfinished),
             "failed": sum(1 for r in rows if r["status"] != "ok") + len(unfinished),
             "wall_time_s": time.perf_counter() - t0}

@@ -164,12 +164,12 @@ def main() -> int:
     subprocess.run(CLI + ["build", "--out", str(fmus)], check=True, capture_output=True)
     report = {}
     t0 = time.monotonic()
-    if args.signals:
-        report["signals"] = signals(args.signals, fmus, work, rng)
-    if args.rounds:
-        report["first_runs"] = first_runs(args.rounds, work)
-    if args.sweeps:
-        report["sweep_kills"] = sweep_kills(args.sweeps, fmus, work)
+    for name, count, part in (("signals", args.signals, lambda: signals(args.signals, fmus, work, rng)),
+                              ("first_runs", args.rounds, lambda: first_runs(args.rounds, work)),
+                              ("sweep_kills", args.sweeps, lambda: sweep_kills(args.sweeps, fmus, work))):
+        if count:
+            report[name] = part()
+            print(json.dumps({name: report[name]}), file=sys.stderr, flush=True)     # as each part ends
     report["wall_time_s"] = round(time.monotonic() - t0, 1)
     print(json.dumps(report, indent=2))
     bad = sum(len(v["problems"]) for v in report.values() if isinstance(v, dict))
