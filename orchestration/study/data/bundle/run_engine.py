@@ -227,16 +227,20 @@ def run_fmpy_ssp(system_path: Path, info: dict, K: int, every: int, writer_for, 
         outputs = {f"{c['name']}.{o}" for c in info["components"] for o in c["outputs"]}
         columns = [n for n in names if n in outputs]
         writer = writer_for(columns)
-        # simulate_ssp labels the values after doStep(t, step) with t: they are the values at t + step
-        for i in range(every // n - 1, len(rows), every // n):
+        # simulate_ssp labels the values after doStep(t, step) with t: they are the values at t + step;
+        # its time is accumulated (time += step) and can take one step past the stop time: not written
+        wanted = round(K * h / step)
+        used = min(len(rows), wanted)
+        for i in range(every // n - 1, used, every // n):
             writer.row(t0 + (i + 1) * step, [rows[c][i] for c in columns])
         writer.close()
-        reached = t0 + len(rows) * step
-        finite = all(math.isfinite(float(rows[c][-1])) for c in columns)
-        if len(rows) < round(K * h / step) or not finite:
+        reached = t0 + used * step
+        finite = used > 0 and all(math.isfinite(float(rows[c][used - 1])) for c in columns)
+        if used < wanted or not finite:
             status, error = "failed", f"the run ended at t = {reached:.6g} s" + ("" if finite else " (non-finite values)")
     return {"engine": "fmpy-ssp", "package": f"fmpy {version('fmpy')}", "status": status, "error": error,
-            "t_reached_s": reached, "wall_time_s": wall, "step_s": step}
+            "t_reached_s": reached, "wall_time_s": wall, "step_s": step,
+            "steps_past_stop": max(0, len(rows) - round(K * h / step)) if rows is not None else 0}
 
 
 def main(argv=None) -> int:
