@@ -86,6 +86,9 @@ class ComponentSlave(Fmi2Slave):
         self._output_vr = {by_name[n]: n for n in cls.outputs}
         self._input_vr = {by_name[n]: n for n in cls.inputs}
         self._readers, self._writers = {}, {}       # value-reference lists seen -> attribute names
+        # the C front's refusal list goes here (front_contract); set now, so that the front's
+        # setattr adds no key and the instance keeps the fast attribute layout of the others
+        setattr(self, front_contract.REFUSALS_ATTRIBUTE, None)
         _hand_over(self)
 
     # -- values ----------------------------------------------------------------
