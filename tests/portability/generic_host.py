@@ -33,7 +33,7 @@ def compile_host(out: Path) -> Path:
 
 def host_env(python: str) -> dict:
     """`triwheel host-env`'s variables for the interpreter ``python`` (which need not have triwheel)."""
-    from triwheel.orchestration import hostenv
+    from triwheel.orchestration.study import hostenv
     code = ("import runpy, json, sys; ns = runpy.run_path(sys.argv[1]); "
             "print(json.dumps(ns['host_environment']().variables()))")
     proc = subprocess.run([python, "-c", code, hostenv.__file__], capture_output=True, text=True, check=True)
