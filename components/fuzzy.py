@@ -12,7 +12,7 @@ milliseconds per call where this vectorised form costs tens of microseconds.
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
-from math import radians
+from math import isfinite, radians
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +22,9 @@ from .errors import RuleBaseError
 DEFAULT_RULE_FILE = "table1.toml"
 #: How a rule's strength shapes its consequent: clip it (min) or scale it (product).
 IMPLICATIONS = ("min", "product")
+#: The finest defuzzification grid a rule file may ask for: 100 times the shipped 401 points is
+#: far past any difference in the result, and keeps an engine's arrays at a few MB.
+MAX_OUTPUT_POINTS = 40001
 #: Units converted to SI on load; any other unit string is taken as already SI.
 _UNIT_SCALE = {"deg": radians(1.0)}
 
@@ -108,9 +111,9 @@ def _read_variable(source, key, spec):
     unit = spec.get("unit", "1")
     scale = _UNIT_SCALE.get(unit, 1.0)
     rng = spec.get("range")
-    if not (isinstance(rng, list) and len(rng) == 2 and all(isinstance(v, (int, float)) for v in rng)
+    if not (isinstance(rng, list) and len(rng) == 2 and all(isinstance(v, (int, float)) and isfinite(v) for v in rng)
             and rng[0] < rng[1]):
-        raise _err(source, f"{key}.range", f"{rng!r} must be two numbers [min, max] with min < max")
+        raise _err(source, f"{key}.range", f"{rng!r} must be two finite numbers [min, max] with min < max")
     sets = spec.get("sets")
     if not isinstance(sets, dict) or not sets:
         raise _err(source, f"{key}.sets", "must define at least one label")
@@ -129,6 +132,8 @@ def _read_variable(source, key, spec):
 def _read_set(source, where, pts, scale):
     """A membership function from 3 numbers (triangle), 4 (trapezoid) or a list of [x, mu] points."""
     numbers = isinstance(pts, list) and all(isinstance(v, (int, float)) for v in pts)
+    if numbers and not all(isfinite(v) for v in pts):
+        raise _err(source, where, f"{pts!r} must be finite numbers")
     if numbers and len(pts) in (3, 4):
         if any(pts[i] > pts[i + 1] for i in range(len(pts) - 1)):
             raise _err(source, where, f"{pts!r} must be non-decreasing")
@@ -142,6 +147,8 @@ def _read_set(source, where, pts, scale):
         raise _err(source, where, f"{pts!r} must be 3 numbers (triangle), 4 numbers (trapezoid) "
                    "or a list of [x, membership] points")
     xs, mus = [p[0] for p in pts], [p[1] for p in pts]
+    if not all(isfinite(v) for v in xs + mus):
+        raise _err(source, where, f"the points {pts!r} must be finite numbers")
     if any(xs[i] >= xs[i + 1] for i in range(len(xs) - 1)):
         raise _err(source, where, f"the x of the points {pts!r} must be strictly increasing")
     if any(not 0.0 <= m <= 1.0 for m in mus):
@@ -214,8 +221,9 @@ def load_rule_base(path: str | Path | None = None) -> RuleBase:
                                    f"{var.name} {list(var.labels)}")
                     cons[o, i, j, k] = var.labels.index(label.strip())
     points = doc.get("inference", {}).get("output_points", 401)
-    if not (isinstance(points, int) and points >= 11 and points % 2 == 1):
-        raise _err(source, "inference.output_points", f"{points!r} must be an odd integer >= 11")
+    if not (isinstance(points, int) and 11 <= points <= MAX_OUTPUT_POINTS and points % 2 == 1):
+        raise _err(source, "inference.output_points", f"{points!r} must be an odd integer from 11 to "
+                   f"{MAX_OUTPUT_POINTS}")
     implication = doc.get("inference", {}).get("implication", "min")
     if implication not in IMPLICATIONS:
         raise _err(source, "inference.implication", f"{implication!r} must be one of {', '.join(IMPLICATIONS)}")

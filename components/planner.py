@@ -30,6 +30,9 @@ SECTION_V_WAYPOINTS = ((0.0, 0.0), (2.0, 9.0), (5.0, 16.0), (9.0, 20.0), (13.0, 
                        (17.0, 11.0), (22.0, 13.0), (22.0, 20.0), (17.0, 22.0), (13.0, 18.0))
 #: Time to run the path (not given in the paper): the path is about 60 m, and 45 s keeps v_d >= 1.15 m/s.
 DEFAULT_DURATION = 45.0
+#: The largest waypoint coordinate accepted [m] (1000 km): beyond it the spline's arithmetic
+#: (squares of the chord lengths) loses the precision a 1 ms reference needs, and overflows near 1e154.
+MAX_COORDINATE_M = 1e6
 #: Desired start heading of Section V [deg].
 DEFAULT_START_HEADING_DEG = 45.0
 
@@ -49,8 +52,9 @@ class PlannerParameters:
         if len(pts) < 2 or any(len(p) != 2 for p in pts):
             raise ParameterError(f"Planner: parameter waypoints = {self.waypoints!r} must be at least two (x, y) pairs")
         for i, p in enumerate(pts):
-            if not all(isfinite(c) for c in p):
-                raise ParameterError(f"Planner: waypoint {i + 1} = {p!r} must be finite")
+            if not all(isfinite(c) and abs(c) <= MAX_COORDINATE_M for c in p):
+                raise ParameterError(f"Planner: waypoint {i + 1} = {p!r} must be finite and within "
+                                     f"{MAX_COORDINATE_M:g} m of the origin in x and y")
         for i in range(1, len(pts)):
             if pts[i] == pts[i - 1]:
                 raise ParameterError(f"Planner: waypoints {i} and {i + 1} are both {pts[i]!r}; consecutive waypoints must differ")

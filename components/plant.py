@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from math import ceil, cos, isfinite, sin
 
 from .block import TIME_TOLERANCE, Clock, check_finite
-from .errors import InputError, require_finite, require_positive
+from .errors import InputError, ParameterError, require_finite, require_positive
 from .parameters import group, parameter
 from .robot import RobotParameters
 
@@ -56,6 +56,10 @@ class PlantInitialState:
 
 #: RK4 step of the plant (an upper bound for steps that are not whole multiples of it) [s].
 DEFAULT_INTERNAL_STEP = 1e-3
+#: The finest internal step accepted [s]: a thousand RK4 steps per millisecond, far below any
+#: accuracy the model needs (RK4 at 1 ms is already at 1e-9 of the energy), and a bound on the
+#: time one step can take.
+MIN_INTERNAL_STEP = 1e-6
 
 
 @dataclass(frozen=True)
@@ -94,7 +98,12 @@ class Plant:
                  initial: PlantInitialState = PlantInitialState(), internal_step: float = DEFAULT_INTERNAL_STEP):
         self.robot = robot
         self.initial = initial
-        self.clock = Clock("Plant", require_positive("Plant", "internal_step", internal_step))
+        internal_step = require_positive("Plant", "internal_step", internal_step)
+        if internal_step < MIN_INTERNAL_STEP:
+            raise ParameterError(f"Plant: parameter internal_step = {internal_step!r} s must be >= "
+                                 f"{MIN_INTERNAL_STEP!r} s (a 1 ms step would take more than "
+                                 f"{round(1e-3 / MIN_INTERNAL_STEP)} RK4 steps)")
+        self.clock = Clock("Plant", internal_step)
         self._Theta = robot.Theta
         self._a = robot.a
         self._eta_a = robot.eta_a

@@ -90,6 +90,7 @@ def _changes(values):
     return int(np.count_nonzero(np.diff(values)))
 
 
+@pytest.mark.slow
 def test_ecos_runs_per_fmu_rates_and_follows_its_documented_schedule(soft_bundle, triwheel_runs, tmp_path):
     require("libtbb12")
     proc, summary = run_engine(soft_bundle, "ecos", tmp_path / "ecos", "--t-end", str(T_COMPARE),

@@ -99,6 +99,7 @@ def test_the_ssd_declares_units_and_validates_against_the_ssp_schema(fmu_dir, tm
     assert re.search(r'<ssd:Connector name="tau1" kind="output">\s*<ssc:Real unit="N.m"', text)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("engine", ["libcosim", "ecos"])
 def test_parameters_in_ssv_files_act_as_the_inline_ones(fmu_dir, tmp_path, engine):
     if engine == "ecos":

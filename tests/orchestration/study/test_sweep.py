@@ -153,6 +153,7 @@ def test_a_failing_run_is_a_row_and_the_others_go_on(fmu_dir, existing_cluster, 
     assert json.loads((tmp_path / "out/runs/0001/summary.json").read_text())["status"] == "failed"
 
 
+@pytest.mark.slow
 def test_ctrl_c_keeps_finished_rows_and_resume_completes_the_same_table(fmu_dir, existing_cluster, tmp_path):
     spec = tmp_path / "twelve.toml"        # 12 runs of 2 s: some are still to run when the signal lands
     spec.write_text('[sweep]\nt_end = 2.0\n[fixed]\n"KinematicCompensator.noise" = true\n'
