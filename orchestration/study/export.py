@@ -38,7 +38,6 @@ from ..core.system import System
 from ..core.values import coerce, parse_assignments
 from .errors import BadUsageError
 from . import hostenv
-from .hostenv import env_lines, host_environment
 from .scenario import section_v_path
 
 HELP = "write a portable bundle: the FMUs, the system as .ssp and OspSystemStructure.xml, and a README"
@@ -137,26 +136,26 @@ def _connectors(system: System, variables: dict, declared: dict | None) -> dict:
     return out
 
 
-def _readme(system: System, ssp_name: str, fmus: dict) -> str:
+def _readme(system: System, ssp_name: str, fmus: dict, exact_rates: bool) -> str:
+    """The bundle's README: what is in it and how to run it, nothing of the exporting machine."""
     template = string.Template(resources.files(__package__).joinpath("data", "bundle", "README.template.md")
                                .read_text(encoding="utf-8"))
     factors = system.step_factors()
     rates = "\n".join(f"| {c.name} | `fmus/{Path(fmus[c.name]).name}` | {c.step_size!r} s (x{factors[c.name]}) | "
                       + (", ".join(f"`{k}={v!r}`" for k, v in c.parameters.items()) or "defaults") + " |"
                       for c in system.components)
-    env = host_environment()
-    if env.libpython:
-        host = "\n".join(env_lines(env))
-        host_note = f"(written by `triwheel host-env` with Python {env.version}, `{env.python}`)"
+    if exact_rates:
+        note = ("Each FMU communicates at its own step size. An engine that moves values only between "
+                "steps delays each FMU's outputs by one of its steps.")
     else:
-        host = "# this interpreter has no shared libpython: run `triwheel host-env` with a Python built with --enable-shared"
-        host_note = f"(the exporting interpreter, `{env.python}`, has no shared libpython)"
+        note = ("Every FMU that takes any step communicates at the base step; the sampled ones still "
+                "sample at their own period (their `sample_period` parameter) and hold their outputs "
+                "in between, so an engine adds one base step of delay, not one of their periods.")
     plant = min(system.components, key=lambda c: c.step_size)     # the FMPy example: the fastest FMU
     return template.substitute(
         name=system.name, ssp=ssp_name, base_step=repr(system.base_step),
         stop=repr(system.stop_time) if system.stop_time is not None else "(none)", rates=rates,
-        host_env=host, host_note=host_note, plant_fmu=f"fmus/{Path(fmus[plant.name]).name}",
-        plant_step=repr(plant.step_size), python=f"{sys.version_info.major}.{sys.version_info.minor}")
+        rates_note=note, plant_fmu=f"fmus/{Path(fmus[plant.name]).name}", plant_step=repr(plant.step_size))
 
 
 def export_bundle(system: System, out_dir=DEFAULT_OUT, fmu_dir=None, connectors: dict | None = None,
@@ -203,7 +202,7 @@ def export_bundle(system: System, out_dir=DEFAULT_OUT, fmu_dir=None, connectors:
     runner.chmod(0o755)
     (out_dir / HOST_ENV).write_bytes(Path(hostenv.__file__).read_bytes())   # standard library only
     readme = out_dir / "README.md"
-    readme.write_text(_readme(system, ssp.name, fmus), encoding="utf-8")
+    readme.write_text(_readme(system, ssp.name, fmus, exact_rates), encoding="utf-8")
     return Bundle(out_dir, ssp, osp, fmus, runner, readme, system)
 
 

@@ -118,3 +118,12 @@ def test_parameters_in_ssv_files_act_as_the_inline_ones(fmu_dir, tmp_path, engin
     paper = export_bundle(section_v_system(), tmp_path / "paper", fmu_dir)
     run_engine(paper, engine, tmp_path / "run-paper", "--t-end", "1")
     assert (tmp_path / "run-paper" / "results.csv").read_bytes() != csv[True]
+
+
+def test_the_bundle_readme_holds_no_path_of_the_exporting_machine(fmu_dir, tmp_path):
+    import sys
+    bundle = export_bundle(section_v_system(), tmp_path / "bundle", fmu_dir)
+    text = bundle.readme.read_text()
+    for local in (str(tmp_path), sys.prefix, sys.executable, str(fmu_dir)):
+        assert local not in text
+    assert "python3 host_env.py" in text and (bundle.out_dir / "host_env.py").is_file()

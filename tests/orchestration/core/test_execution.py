@@ -294,3 +294,10 @@ def test_only_moved_inputs_are_set_and_that_changes_nothing(coupling):
             # the initial exchange and ticks 0, 100 ms ... 1 s: all 11 values; the 90 others: the 4 encoders
             assert sorted(controller) == [4] * 90 + [11] * (1 + 11)
     assert rows[FullSetsOnly] == rows[CountingSets]
+
+
+def test_a_slave_message_that_names_the_slave_is_not_prefixed_twice():
+    err = SimulationError("Plant", "doStep", 1.0, "Plant: the state diverged")
+    assert str(err) == "Plant: doStep failed at t = 1 s: the state diverged"
+    assert err.detail == "the state diverged"
+    assert str(SimulationError("A", "doStep", 0.5, "B: upstream")) == "A: doStep failed at t = 0.5 s: B: upstream"
