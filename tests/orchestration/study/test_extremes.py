@@ -25,7 +25,8 @@ def test_a_huge_start_position_notes_the_figures_and_keeps_the_status(tmp_path, 
 def test_huge_waypoints_are_a_clear_input_error(tmp_path, capsys):
     assert main(RUN + ["--out", str(tmp_path), "--set", "KinematicCompensator.waypoints=0,0; 1e308,1e308; 5,5"]) == 2
     err = capsys.readouterr().err
-    assert "component KinematicCompensator: its parameters cannot be used" in err and "Traceback" not in err
+    assert "component KinematicCompensator: Planner: waypoint 2 = (1e+308, 1e+308) must be finite and within" in err
+    assert "Traceback" not in err
     assert not (tmp_path / "results.csv").exists()
 
 
