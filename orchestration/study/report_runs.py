@@ -11,7 +11,7 @@ from argparse import Namespace
 
 from .report_plan import PlannedRun
 from .scenario import COMPENSATOR
-from .sweep import _Progress, _check_workers, _connect, _note, execute_run, fmu_bundle
+from .sweep import _Progress, _check_workers, _connect, _note, execute_run, fmu_bundle, shut_down
 from .sweep_spec import build_system
 
 
@@ -57,13 +57,6 @@ def execute_plan(plan, system, t_end, rule_texts, *, fmu_dir, scheduler=None, wo
     finally:
         if bar is not None:
             bar.close()
-        for future, _ in pending.values():
-            future.cancel()
-        try:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-        except Exception:                   # noqa: BLE001 - closing after Ctrl-C may complain
-            pass
+        shut_down(client, cluster, pending)
     results[None] = {"workers": n_workers, "wall_time_s": time.perf_counter() - t0}
     return results

@@ -322,6 +322,19 @@ class _Shared:
             self._future = None
 
 
+def shut_down(client, cluster, pending) -> None:
+    """Cancel the futures still pending ({key: (future, ...)}) and close the client and the local
+    cluster, if any."""
+    for future, *_ in pending.values():
+        future.cancel()
+    try:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    except Exception:               # noqa: BLE001 - shutting down a cluster after Ctrl-C may complain
+        pass
+
+
 def _run_dir_name(index, total):
     return f"runs/{index:0{max(4, len(str(total - 1)))}d}"
 
@@ -449,14 +462,7 @@ def _sweep_owned(spec, out_dir, scheduler, workers, fmu_dir, resume, progress, p
         finally:
             if bar is not None:
                 bar.close()
-            for future, _ in pending.values():
-                future.cancel()
-            try:
-                client.close()
-                if cluster is not None:
-                    cluster.close()
-            except Exception:               # noqa: BLE001 - shutting down a cluster after Ctrl-C may complain
-                pass
+            shut_down(client, cluster, pending)
     files = table.close()
     rows = [table.rows[i] for i in sorted(table.rows)]
     plot_files = []
