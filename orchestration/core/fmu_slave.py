@@ -16,7 +16,7 @@ import sys
 import zipfile
 import zlib
 from dataclasses import dataclass
-from pathlib import Path, PurePosixPath
+from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from fmpy import read_model_description
@@ -24,6 +24,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.logging import addLoggerProxy
 
+from .archives import check_entries
 from .errors import BadSystemError, ScratchSpaceError, SimulationError
 from .fmu_calls import step_calls
 from .scratch import fill, make_folder, remove_folder
@@ -69,15 +70,7 @@ def check_archive(path: Path, label=None) -> None:
         raise BadSystemError(f"{label}: not an FMU (not a zip archive)")
     try:
         with zipfile.ZipFile(path) as zf:
-            infos = zf.infolist()
-            for info in infos:
-                p = PurePosixPath(info.filename.replace("\\", "/"))
-                if p.is_absolute() or ".." in p.parts or (p.parts and ":" in p.parts[0]):
-                    raise BadSystemError(f"{label}: entry {info.filename!r} escapes the FMU folder; refusing to extract")
-            total = sum(i.file_size for i in infos)
-            if total > MAX_FMU_BYTES:
-                raise BadSystemError(f"{label}: its entries hold {total} bytes uncompressed, more than the "
-                                     f"limit of {MAX_FMU_BYTES} bytes; refusing to extract")
+            check_entries(label, zf.infolist(), MAX_FMU_BYTES, "FMU folder")
             bad = zf.testzip()              # reads every entry: CRC and deflate data
     except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, ValueError) as exc:
         raise BadSystemError(f"{label}: damaged FMU archive ({type(exc).__name__}: {exc})") from None

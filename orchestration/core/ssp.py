@@ -19,6 +19,7 @@ import zlib
 from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree as ET
 
+from .archives import check_entries
 from .errors import BadSystemError, BadValueError
 from .scratch import fill, make_folder
 from .system import Component, Connection, System
@@ -77,14 +78,7 @@ def _check_entries(path, infos) -> None:
     count = names.count(SSD_NAME)
     if count != 1:
         raise BadSystemError(f"{path}: archive has {count or 'no'} {SSD_NAME} entries (expected one)")
-    for name in names:
-        p = PurePosixPath(name.replace("\\", "/"))
-        if p.is_absolute() or ".." in p.parts or (p.parts and ":" in p.parts[0]):
-            raise BadSystemError(f"{path}: entry {name!r} escapes the archive; refusing to extract")
-    total = sum(i.file_size for i in infos)
-    if total > MAX_SSP_BYTES:
-        raise BadSystemError(f"{path}: its entries hold {total} bytes uncompressed, more than the limit of "
-                             f"{MAX_SSP_BYTES} bytes; refusing to extract")
+    check_entries(path, infos, MAX_SSP_BYTES, "archive")
 
 
 #: Schemes of a source that names a file elsewhere (not fetched: refused with a clear message).
