@@ -74,6 +74,7 @@ def test_libcosim_runs_per_fmu_rates_and_equals_jacobi(soft_bundle, triwheel_run
     assert _max_diff(tw, lc, columns, ia[common], ib[common]) <= MATCH
 
 
+@pytest.mark.slow
 def test_libcosim_reads_the_osp_system_structure_too(soft_bundle, triwheel_runs, tmp_path):
     proc, summary = run_engine(soft_bundle, "libcosim", tmp_path / "osp", "--system", "OspSystemStructure.xml",
                                "--t-end", "2")

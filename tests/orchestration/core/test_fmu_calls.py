@@ -23,6 +23,7 @@ def native():
     return fmu_calls._fmi2call
 
 
+@pytest.mark.slow
 def test_section_v_through_ctypes_equals_the_native_calls_bit_for_bit(fmu_dir, tmp_path, section_v_clean,
                                                                       monkeypatch, native):
     monkeypatch.setenv(fmu_calls.CTYPES_VARIABLE, "1")

@@ -124,6 +124,7 @@ def existing_cluster(tmp_path_factory):
     log.close()
 
 
+@pytest.mark.slow
 def test_existing_scheduler_and_worker_give_the_same_table(local_sweep, spec_file, fmu_dir, existing_cluster,
                                                            tmp_path, capsys):
     code = main(["sweep", str(spec_file), "--scheduler", existing_cluster, "--workers", "2",
