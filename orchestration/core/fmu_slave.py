@@ -27,7 +27,7 @@ from fmpy.logging import addLoggerProxy
 from .archives import check_entries
 from .errors import BadSystemError, ScratchSpaceError, SimulationError
 from .fmu_calls import step_calls
-from .scratch import fill, make_folder, remove_folder
+from .scratch import OWNER_FILE, fill, make_folder, remove_folder
 from .slave import Capabilities
 from .sources import stands_for_built
 
@@ -185,6 +185,8 @@ def _instance_folder(unpacked: _Unpacked, name: str) -> str:
 
     def link_or_copy():
         for entry in os.listdir(unpacked.folder):
+            if entry == OWNER_FILE:                 # the shared folder's own, not the FMU's
+                continue
             src, dst = os.path.join(unpacked.folder, entry), os.path.join(folder, entry)
             if entry == "binaries":
                 shutil.copytree(src, dst)

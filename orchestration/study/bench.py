@@ -17,6 +17,7 @@ from pathlib import Path
 
 from ...components.errors import TriwheelError
 from .errors import BadUsageError
+from .json_files import write_json
 from ..core.errors import CosimError
 from .run import run_system
 from .scenario import section_v_system
@@ -323,13 +324,13 @@ def run(args) -> int:
             report.update(exc.partial)
             report["error"] = str(exc)
             if args.out:
-                args.out.write_text(json.dumps(report, indent=2) + "\n")
+                write_json(args.out, report)
             print(f"triwheel: bench: {exc}" + (f" (measured so far: {args.out})" if args.out else ""), file=sys.stderr)
             return 1
         report["bench_wall_time_s"] = time.perf_counter() - t0
     print(_table(report))
     if args.out:
-        args.out.write_text(json.dumps(report, indent=2) + "\n")
+        write_json(args.out, report)
     return 0
 
 

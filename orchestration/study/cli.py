@@ -216,12 +216,13 @@ def main(argv=None) -> int:
         if interrupts.received() is None:
             raise
         # an error caused by the interrupt (it landed inside an FMU's code): the interruption
-        return _interrupted(interrupts.received())
+        return interrupted(interrupts.received())
     except KeyboardInterrupt as exc:        # in the clean-up after an error
-        return _interrupted(signal.SIGTERM if isinstance(exc, interrupts.Terminated) else signal.SIGINT)
+        return interrupted(signal.SIGTERM if isinstance(exc, interrupts.Terminated) else signal.SIGINT)
 
 
-def _interrupted(signum) -> int:
+def interrupted(signum) -> int:
+    """Say that the program was interrupted by ``signum``; its exit code (130 or 143)."""
     if signum == signal.SIGTERM:
         print("triwheel: terminated (SIGTERM)", file=sys.stderr)
         return EXIT_TERMINATED
@@ -242,17 +243,17 @@ def _main(argv) -> int:
     except BrokenPipeError:     # output piped into e.g. head
         return EXIT_OK
     except interrupts.Terminated:
-        return _interrupted(signal.SIGTERM)
+        return interrupted(signal.SIGTERM)
     except KeyboardInterrupt:
-        return _interrupted(signal.SIGINT)
+        return interrupted(signal.SIGINT)
     except (SimulationError, RecordingError) as exc:    # a run failed (not the user's input)
         if interrupts.received() is not None:
-            return _interrupted(interrupts.received())
+            return interrupted(interrupts.received())
         print(f"triwheel: error: {exc}", file=sys.stderr)
         return EXIT_FAILED
     except (TriwheelError, CosimError) as exc:
         if interrupts.received() is not None:
-            return _interrupted(interrupts.received())
+            return interrupted(interrupts.received())
         print(f"triwheel: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:              # the machine, not the input: a full disk, a vanished folder

@@ -26,6 +26,7 @@ from ...fmus.build import DEFAULT_FMU_DIR, ensure_built
 from ..core.ssp import read_system
 from .errors import BadUsageError
 from .export import export_bundle
+from .json_files import write_json
 from .metrics import SETTLE_THRESHOLD_M, settle_time
 from .run import run_system
 from .scenario import COMPENSATOR, CONTROLLER, PLANT, section_v_path
@@ -194,7 +195,7 @@ def compare(system, out_dir: Path, fmu_dir, engines=ENGINES, t_end=None, log=pri
         rows.append(row)
     report = {"system": system.origin, "t_end_s": t_end, "settle_threshold_m": SETTLE_THRESHOLD_M,
               "exported_step_sizes_s": _steps(exported), "own_step_sizes_s": _steps(system), "rows": rows}
-    (out_dir / "compare.json").write_text(json.dumps(report, indent=2, default=float) + "\n")
+    write_json(out_dir / "compare.json", report)
     (out_dir / "compare.md").write_text(table(rows) + "\n")
     if series:
         figure(series, planner, t_end, out_dir / "compare.png")

@@ -1,12 +1,15 @@
 """Ctrl-C and SIGTERM as interruptions: the signal is remembered, then raised as an exception.
 
-An interrupt that lands inside an FMU's Python code (pythonfmu runs it in this interpreter)
-is caught there and comes back as a failed FMI call; :func:`received` tells the run it was
-an interruption all the same. SIGTERM raises :class:`Terminated` (a KeyboardInterrupt), so the
-same clean-up runs (rows flushed, summary written, temporary folders removed).
+SIGTERM raises :class:`Terminated` (a KeyboardInterrupt), so the same clean-up runs (rows
+flushed, summary written, temporary folders removed). A signal that arrives during a call into
+an FMU is held: pythonfmu runs the FMU's Python code in this interpreter, and an exception
+raised there ends the call as fmi2Fatal, after which FMI 2.0 allows no call at all, not even
+fmi2FreeInstance; pythonfmu's library left that way corrupted the heap at exit. The run raises
+a held signal at its next :func:`check` (:class:`Checkpoint` does at every recorded row).
 """
 
 import signal
+import sys
 import threading
 from contextlib import contextmanager
 
@@ -19,9 +22,40 @@ class Terminated(KeyboardInterrupt):
     """The process received SIGTERM."""
 
 
+#: Modules whose frames on the stack mean "inside a call into an FMU" (or a callback from it).
+FMU_CALLERS = ("triwheel.orchestration.core.fmu_slave", "triwheel.orchestration.core.fmu_calls")
+
+
 def _handler(signum, frame):
     _RECEIVED.append(signum)
-    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+    if not _in_fmu_call(frame):
+        raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def _in_fmu_call(frame) -> bool:
+    files = {getattr(sys.modules.get(name), "__file__", None) for name in FMU_CALLERS} - {None}
+    while frame is not None:
+        if frame.f_code.co_filename in files:
+            return True
+        frame = frame.f_back
+    return False
+
+
+def check() -> None:
+    """Raise the interruption of a signal received (held during an FMU call), if any."""
+    if _RECEIVED:
+        raise_received()
+
+
+class Checkpoint:
+    """An observer of the execution that raises a held interruption at every ``every`` ticks."""
+
+    def __init__(self, every: int):
+        self.every = every
+
+    def observe(self, k, t, values) -> None:
+        if _RECEIVED:
+            raise_received()
 
 
 def received():

@@ -8,7 +8,6 @@ checks of Lemma 1-2 and eq. (40) (``report_checks``), evaluates the claims
 ``figures/*.png`` and the ablation rule files.
 """
 
-import json
 import resource
 import sys
 import time
@@ -19,6 +18,7 @@ from pathlib import Path
 from ...components.fuzzy import load_rule_base
 from ...components.planner import parse_waypoints
 from .errors import BadUsageError
+from .json_files import write_json
 from .models import defaults
 from .plots import noise_text
 from . import report_analysis as analysis
@@ -158,7 +158,7 @@ def make_report(out_dir, *, seeds=DEFAULT_SEEDS, scheduler=None, workers=None, t
                          "cpu_time_s": _tree_cpu() - tree0}
     numbers["figures"] = {k: str(Path(v).relative_to(out_dir)) for k, v in figs.items()}
     (out_dir / "report.html").write_text(page(numbers, figs))
-    (out_dir / "report.json").write_text(json.dumps(numbers, indent=1, default=_json) + "\n")
+    write_json(out_dir / "report.json", numbers, indent=1)
     return numbers
 
 
@@ -166,12 +166,6 @@ def _tree_cpu() -> float:
     """User + system CPU seconds of this process and of its children that have ended."""
     return sum(r.ru_utime + r.ru_stime for r in (resource.getrusage(resource.RUSAGE_SELF),
                                                  resource.getrusage(resource.RUSAGE_CHILDREN)))
-
-
-def _json(v):
-    if hasattr(v, "tolist"):
-        return v.tolist()
-    raise TypeError(f"not JSON: {type(v).__name__}")
 
 
 def claims_text(claims) -> str:

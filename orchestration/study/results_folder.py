@@ -6,8 +6,11 @@ from pathlib import Path
 
 from .errors import BadUsageError
 
-#: The lock file in a results folder; its content is the owner's process id (for the message).
+#: The lock file in a results folder while a run owns it; its content is the owner's process id
+#: (for the message). The owner removes it when it ends; one left by a killed owner is taken over.
 LOCK_NAME = ".triwheel.lock"
+#: Attempts to take the lock when the file is removed under us (its owner ended as we opened it).
+ATTEMPTS = 5
 
 
 @contextmanager
@@ -19,18 +22,8 @@ def owned(out_dir, what="run"):
     except ImportError:             # not POSIX: no lock
         yield
         return
-    try:
-        fh = open(path, "a+")
-    except OSError as exc:
-        raise BadUsageError(f"results folder {str(out_dir)!r} cannot be written: {exc.strerror}") from None
+    fh = _take(path, out_dir, what, fcntl)
     with fh:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            fh.seek(0)
-            owner = fh.read().strip() or "?"
-            raise BadUsageError(f"results folder {str(out_dir)!r} is in use by another {what} (process {owner}); "
-                                "wait for it or choose another --out") from None
         fh.seek(0)
         fh.truncate()
         fh.write(str(os.getpid()))
@@ -38,4 +31,30 @@ def owned(out_dir, what="run"):
         try:
             yield
         finally:
+            path.unlink(missing_ok=True)    # while still locked: whoever opened it retries on the next file
             fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def _take(path: Path, out_dir, what, fcntl):
+    """The lock file, opened and locked, that is still the one at ``path``."""
+    for _ in range(ATTEMPTS):
+        try:
+            fh = open(path, "a+")
+        except OSError as exc:
+            raise BadUsageError(f"results folder {str(out_dir)!r} cannot be written: {exc.strerror}") from None
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.seek(0)
+            owner = fh.read().strip() or "?"
+            fh.close()
+            raise BadUsageError(f"results folder {str(out_dir)!r} is in use by another {what} (process {owner}); "
+                                "wait for it or choose another --out") from None
+        try:
+            if os.stat(path).st_ino == os.fstat(fh.fileno()).st_ino:
+                return fh
+        except FileNotFoundError:
+            pass
+        fh.close()                          # its owner removed it as we opened it: take the next one
+    raise BadUsageError(f"results folder {str(out_dir)!r}: could not take its lock file {LOCK_NAME} "
+                        f"in {ATTEMPTS} attempts (other processes keep taking it)")

@@ -5,7 +5,6 @@ goes, and summary.json is written at the start ("running") and again at the end,
 run succeeds, fails or is interrupted.
 """
 
-import json
 import os
 import signal
 import sys
@@ -24,6 +23,7 @@ from ..core.timegrid import whole_steps
 from . import interrupts
 from .analysis_recorder import AnalysisRecorder
 from .errors import BadUsageError
+from .json_files import write_json
 from .metrics import summarize
 from .models import KINDS, check_parameters, defaults, in_process_slave
 from .plots import error_figure, noise_text, trajectory_figure
@@ -142,6 +142,7 @@ def _run_owned(system, out_dir, t_end, every, coupling, in_process, fmu_dir, pro
     try:
         make_slaves(system, in_process, fmu_dir, into=slaves)
         execution = Execution(system, slaves, coupling, coalesce)
+        interrupts.check()                      # a signal held while the FMUs were instantiated
     except BaseException as exc:
         for slave in slaves.values():          # free what was instantiated before the failure
             slave.terminate()
@@ -151,6 +152,7 @@ def _run_owned(system, out_dir, t_end, every, coupling, in_process, fmu_dir, pro
     try:
         stop_tick = execution.stop_tick(t_end)
         params = parameter_values(system, slaves)
+        interrupts.check()
     except BaseException as exc:
         execution.terminate()
         if not isinstance(exc, KeyboardInterrupt) and interrupts.received() is not None:
@@ -177,9 +179,9 @@ def _run_owned(system, out_dir, t_end, every, coupling, in_process, fmu_dir, pro
         try:
             for name in RESULT_FILES:
                 (out_dir / name).unlink(missing_ok=True)
-            _write_json(summary_file, {"status": "running", "t_end_s": t_end, "coupling": coupling,
+            write_json(summary_file, {"status": "running", "t_end_s": t_end, "coupling": coupling,
                                        "in_process": in_process, "pid": os.getpid()})
-            _write_json(out_dir / "parameters.json", params, sort_keys=True)
+            write_json(out_dir / "parameters.json", params, sort_keys=True)
             write_ssd(system, out_dir / SSD_NAME)
             if results_csv:
                 recorder = CsvRecorder(out_dir / "results.csv", execution.names, execution.outputs, every,
@@ -188,9 +190,13 @@ def _run_owned(system, out_dir, t_end, every, coupling, in_process, fmu_dir, pro
             outcome.fail(f"{out_dir}: cannot write the results: {exc.strerror or exc}")
         if outcome.status == "ok":
             with outcome.stage():
-                execution.run(t_end, [analysis] + ([recorder] if recorder is not None else []), update)
+                # the checkpoint last: a signal held during a tick's FMU calls ends the run after its row
+                execution.run(t_end, [analysis] + ([recorder] if recorder is not None else [])
+                              + [interrupts.Checkpoint(every)], update)
         close_bar()
         finish()
+        if outcome.status != "interrupted":
+            interrupts.check()               # a signal held while the FMUs were terminated
         if analysis.rows and outcome.status != "interrupted":
             data = analysis.data()
             with outcome.analysis("summary"):
@@ -223,7 +229,7 @@ def _run_owned(system, out_dir, t_end, every, coupling, in_process, fmu_dir, pro
             "status": outcome.status, "error": outcome.error, "analysis_error": outcome.analysis_error,
         })
         try:
-            _write_json(summary_file, summary)
+            write_json(summary_file, summary)
         except OSError as exc:
             outcome.status = "failed" if outcome.status == "ok" else outcome.status
             print(f"triwheel: error: {summary_file}: cannot write the summary: {exc.strerror or exc}",
@@ -231,16 +237,6 @@ def _run_owned(system, out_dir, t_end, every, coupling, in_process, fmu_dir, pro
     if outcome.status == "interrupted":
         raise interrupts.Terminated() if outcome.signal == signal.SIGTERM else KeyboardInterrupt()
     return RunResult(summary, out_dir, 0 if outcome.status == "ok" else 1)
-
-
-def _write_json(path: Path, data, sort_keys=False) -> None:
-    """Write ``data`` as JSON through a temporary file and a rename: never half a file."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        tmp.write_text(json.dumps(data, indent=2, sort_keys=sort_keys) + "\n")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
 
 
 class _Outcome:

@@ -10,7 +10,6 @@ is sorted by run index, so its content does not depend on the workers.
 """
 
 import hashlib
-import json
 import os
 import shutil
 import signal
@@ -23,6 +22,7 @@ from pathlib import Path
 
 from ...components.errors import TriwheelError
 from .errors import BadUsageError
+from .json_files import write_json
 from .results_folder import owned
 from .run import run_system
 from ..core.scratch import scratch_dir
@@ -33,7 +33,10 @@ EXIT_OK, EXIT_SOME_FAILED = 0, 1
 #: Files of a run's folder that travel back from the worker with its summary (a few kB; results.csv,
 #: about 3 MB for 45 s, does not: ``triwheel run OUT/runs/NNNN`` redoes a run in full).
 KEPT_FILES = ("parameters.json", "SystemStructure.ssd")
-#: Seconds to wait for an existing cluster's scheduler to answer, and for its workers.
+#: Seconds to wait for an existing cluster's scheduler to answer, and (default of --worker-timeout)
+#: for its workers: at the start, and after the cluster lost them. A local cluster's nanny brings a
+#: killed worker back with triwheel imported in about 3.3 s on a 2-core machine; a remote or
+#: adaptive cluster that starts machines on demand may need more.
 CONNECT_TIMEOUT_S, WORKER_TIMEOUT_S = 20.0, 60.0
 
 
@@ -50,6 +53,9 @@ def add_arguments(parser):
                         help="continue an interrupted sweep in --out: run only the runs not in its journal")
     parser.add_argument("--fmu-dir", type=Path, default=None,
                         help="where the FMUs are built (default build/fmus)")
+    parser.add_argument("--worker-timeout", type=float, default=WORKER_TIMEOUT_S, metavar="S",
+                        help="seconds to wait for workers, at the start and after the cluster lost them "
+                             f"(default {WORKER_TIMEOUT_S:.0f})")
     parser.add_argument("--no-plots", action="store_true", help="no figures")
     parser.add_argument("--no-progress", action="store_true", help="no progress output")
 
@@ -196,6 +202,7 @@ def _connect(args, n_runs):
     """(client, cluster or None, worker count)."""
     import logging
     from dask.distributed import Client
+    wait = getattr(args, "worker_timeout", WORKER_TIMEOUT_S)
     if args.scheduler:
         try:
             client = Client(args.scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
@@ -203,11 +210,11 @@ def _connect(args, n_runs):
             raise BadUsageError(f"--scheduler {args.scheduler}: cannot connect ({exc})") from None
         wanted = args.workers or 1
         try:
-            client.wait_for_workers(wanted, timeout=WORKER_TIMEOUT_S)
+            client.wait_for_workers(wanted, timeout=wait)
         except (TimeoutError, OSError):
             client.close()
             raise BadUsageError(f"--scheduler {args.scheduler}: fewer than {wanted} worker(s) connected "
-                                f"after {WORKER_TIMEOUT_S:.0f} s") from None
+                                f"after {wait:g} s (--worker-timeout)") from None
         return client, None, len(client.scheduler_info(n_workers=-1)["workers"])
     n = args.workers or os.cpu_count() or 1
     n = max(1, min(n, n_runs))
@@ -300,18 +307,18 @@ class _Shared:
     """The FMU bundle scattered to the workers, scattered again when the cluster has lost it (every
     worker that held it died: their nannies restart them empty)."""
 
-    def __init__(self, client, bundle):
-        self.client, self.bundle = client, bundle
+    def __init__(self, client, bundle, timeout=WORKER_TIMEOUT_S):
+        self.client, self.bundle, self.timeout = client, bundle, timeout
         self._future = None
 
     def future(self):
         """The scattered bundle; :class:`ClusterGone` if no worker is there to hold it."""
         if self._future is None or self._future.status != "finished":
             try:
-                self.client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
+                self.client.wait_for_workers(1, timeout=self.timeout)
                 [self._future] = self.client.scatter([self.bundle], broadcast=True, hash=False)
             except Exception as exc:      # noqa: BLE001 - WorkerStartTimeoutError, TimeoutError, CommClosedError ...
-                raise ClusterGone(f"no worker came back within {WORKER_TIMEOUT_S:.0f} s "
+                raise ClusterGone(f"no worker came back within {self.timeout:g} s (--worker-timeout) "
                                   f"({type(exc).__name__}: {exc})") from None
         return self._future
 
@@ -342,7 +349,7 @@ def _run_dir_name(index, total):
 def _keep_run(out_dir, rel, result):
     d = out_dir / rel
     d.mkdir(parents=True, exist_ok=True)
-    (d / "summary.json").write_text(json.dumps(result["summary"], indent=2) + "\n")
+    write_json(d / "summary.json", result["summary"])
     for name, text in result["files"].items():
         (d / name).write_text(text)
 
@@ -352,7 +359,7 @@ def _failed_result(index, error):
 
 
 def run_sweep(spec, out_dir, *, scheduler=None, workers=None, fmu_dir=None, resume=False,
-              progress=False, plots=True) -> dict:
+              progress=False, plots=True, worker_timeout=WORKER_TIMEOUT_S) -> dict:
     """Run every point of ``spec`` (a SweepSpec) that ``out_dir`` does not hold yet.
 
     Returns {"rows": rows by index, "table": files, "plots": files, "failed": n, "workers": n,
@@ -360,16 +367,18 @@ def run_sweep(spec, out_dir, *, scheduler=None, workers=None, fmu_dir=None, resu
     """
     if workers is not None and workers < 1:
         raise BadUsageError(f"--workers {workers}: must be >= 1")
+    if not 0 < worker_timeout < float("inf"):
+        raise BadUsageError(f"--worker-timeout {worker_timeout:g}: must be a positive number of seconds")
     out_dir = Path(out_dir)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise BadUsageError(f"--out {out_dir}: cannot be created: {exc.strerror}") from None
     with owned(out_dir, "sweep"):
-        return _sweep_owned(spec, out_dir, scheduler, workers, fmu_dir, resume, progress, plots)
+        return _sweep_owned(spec, out_dir, scheduler, workers, fmu_dir, resume, progress, plots, worker_timeout)
 
 
-def _sweep_owned(spec, out_dir, scheduler, workers, fmu_dir, resume, progress, plots) -> dict:
+def _sweep_owned(spec, out_dir, scheduler, workers, fmu_dir, resume, progress, plots, worker_timeout) -> dict:
     from argparse import Namespace
     from ...fmus.build import DEFAULT_FMU_DIR, ensure_built
     from .sweep_table import JOURNAL, Table, make_row, read_journal
@@ -388,7 +397,8 @@ def _sweep_owned(spec, out_dir, scheduler, workers, fmu_dir, resume, progress, p
     if todo:            # connect before the journal: a bad address leaves no sweep behind
         fmu_dir = ensure_built(fmu_dir or DEFAULT_FMU_DIR, log=_note if progress else None)
         bundle, base = fmu_bundle(spec.system, fmu_dir)
-        client, cluster, n_workers = _connect(Namespace(scheduler=scheduler, workers=workers), len(todo))
+        client, cluster, n_workers = _connect(Namespace(scheduler=scheduler, workers=workers,
+                                                        worker_timeout=worker_timeout), len(todo))
     header = {"name": spec.name, "spec": str(spec.path), "digest": digest, "runs": total,
               "axes": list(spec.axis_names), "started": datetime.now().isoformat(timespec="seconds")}
     try:
@@ -411,7 +421,7 @@ def _sweep_owned(spec, out_dir, scheduler, workers, fmu_dir, resume, progress, p
         try:
             _check_workers(client)
             from dask.distributed import as_completed
-            shared = _Shared(client, bundle)
+            shared = _Shared(client, bundle, worker_timeout)
             tag = digest[:10] + "-" + os.urandom(4).hex()
             points = {p.index: p for p in todo}
             tasks = dict(zip((p.index for p in todo), make_tasks(spec, base, todo)))
@@ -491,7 +501,8 @@ def run(args) -> int:
         _note(f"sweep {spec.name}: {len(spec.points)} runs of {spec.t_end:g} s, axes "
               f"{', '.join(spec.axis_names)}; results in {out}")
     result = run_sweep(spec, out, scheduler=args.scheduler, workers=args.workers, fmu_dir=args.fmu_dir,
-                       resume=args.resume, progress=not args.no_progress, plots=not args.no_plots)
+                       resume=args.resume, progress=not args.no_progress, plots=not args.no_plots,
+                       worker_timeout=args.worker_timeout)
     text = summary_text(result["rows"], spec, result)
     (Path(out) / "summary.txt").write_text(text)
     print(text, end="")

@@ -7,7 +7,8 @@ Not part of the default test run (it takes many minutes). Usage:
 - signals: FMU runs (``--t-end 20``) sent SIGINT or SIGTERM at a random moment: a quarter
   in the first 3 s of start-up, the others within 3 s of the run taking its folder. Each must end 130 or 143 (or 0 if it finished first) with no
   traceback; once the run has taken its folder, summary.json says "interrupted" with the
-  signal, results.csv ends in a complete row at ``t_last_row_s``; no temporary folder is left.
+  signal, results.csv ends in a complete row at ``t_last_row_s``; no temporary folder is left
+  (checked after each run); no lock file is left in the run's folder.
 - rounds: three first runs started together into a fresh FMU folder: all exit 0 and write
   the same CSV.
 - sweeps: an 8-run sweep on 2 local workers whose worker processes are all killed twice
@@ -35,8 +36,10 @@ CLI = [str(SCRIPT)] if SCRIPT.is_file() else [sys.executable, "-m", "triwheel.or
 
 def _check_interrupted(out: Path, code: int, err: str) -> str:
     """'' if the run's folder says what its exit code says, else what is wrong."""
-    if "Traceback" in err:
+    if "Traceback" in err or "Exception ignored" in err:
         return "traceback: " + err[-300:]
+    if (out / ".triwheel.lock").exists():
+        return "the lock file is left in the results folder"
     if code == 0:
         return ""
     if code not in (130, 143):
@@ -79,12 +82,16 @@ def signals(n, fmus, work, rng):
         started = (out / "summary.json").exists()
         counts[f"exit {proc.returncode}" + ("" if started or proc.returncode == 0 else " (before the run)")] += 1
         problem = _check_interrupted(out, proc.returncode, err)
+        # checked after each run: the next run's first temporary folder would remove what a killed
+        # process left, and hide it
+        left = sorted(p.name for p in scratch.iterdir())
+        if left:
+            problem = (problem + "; " if problem else "") + f"temporary folders left: {left[:3]} ({len(left)})"
+            for p in scratch.iterdir():
+                shutil.rmtree(p, ignore_errors=True)
         if problem:
             problems.append(f"run {i} ({sig.name} after {delay:.2f} s): {problem}")
         shutil.rmtree(out, ignore_errors=True)
-    left = sorted(p.name for p in scratch.iterdir())
-    if left:
-        problems.append(f"temporary folders left: {left[:5]} ({len(left)})")
     return {"runs": n, "outcomes": dict(counts), "problems": problems}
 
 

@@ -4,12 +4,14 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 
 from triwheel.orchestration import run_system, section_v_system
 from triwheel.orchestration.core import recorder as recorder_module
 from triwheel.orchestration.study import analysis_recorder
 from triwheel.orchestration.study.analysis_recorder import AnalysisRecorder
 from triwheel.orchestration.study.cli import main
+from triwheel.orchestration.study.json_files import write_json
 from triwheel.orchestration.study.sweep_spec import MAX_RUNS
 
 RUN = ["run", "--in-process", "--t-end", "0.5", "--no-progress"]
@@ -18,8 +20,25 @@ RUN = ["run", "--in-process", "--t-end", "0.5", "--no-progress"]
 def test_a_huge_start_position_notes_the_figures_and_keeps_the_status(tmp_path, capsys):
     assert main(RUN + ["--out", str(tmp_path), "--set", "Plant.x_r0=1e308"]) == 0
     assert "Traceback" not in capsys.readouterr().err
-    summary = json.loads((tmp_path / "summary.json").read_text())
+    summary = _strict_json((tmp_path / "summary.json").read_text())
     assert summary["status"] == "ok" and summary["analysis_error"].startswith("figures: OverflowError")
+    assert summary["position_error_rms_m"] is None           # the RMS of 1e308 overflows: null, not Infinity
+
+
+def _strict_json(text):
+    """json.loads that refuses NaN and Infinity, as RFC 8259 parsers (jq, JavaScript) do."""
+    def refuse(constant):
+        raise AssertionError(f"not strict JSON: {constant}")
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_json_files_write_non_finite_numbers_as_null(tmp_path):
+    data = {"inf": float("inf"), "nan": np.float64("nan"), "array": np.array([1.5, -np.inf]), "n": np.int64(3),
+            "nested": [{"x": (float("-inf"), 2.0)}], "text": "NaN"}
+    write_json(tmp_path / "s.json", data)
+    assert _strict_json((tmp_path / "s.json").read_text()) == {
+        "inf": None, "nan": None, "array": [1.5, None], "n": 3, "nested": [{"x": [None, 2.0]}], "text": "NaN"}
+    assert [p.name for p in tmp_path.iterdir()] == ["s.json"]     # no temporary file left
 
 
 def test_huge_waypoints_are_a_clear_input_error(tmp_path, capsys):

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from triwheel.orchestration import run_system
-from triwheel.orchestration.core import Component, Connection, System
+from triwheel.orchestration.core import Component, Connection, System, fmu_slave
 from triwheel.orchestration.study.cli import main
 from triwheel.orchestration.core.ssp import write_ssd
 
@@ -52,6 +52,26 @@ def test_divergence_is_caught_where_it_appears(tmp_path, fault_fmu):
     assert result.summary["error"] == "A: get outputs failed at t = 0.5 s: output y = nan is not finite"
     text = (tmp_path / "r" / "results.csv").read_text()
     assert "nan" not in text.splitlines()[-2]                    # no stream of NaN rows
+
+
+def test_a_signal_during_an_fmu_call_is_held_until_the_call_returns(tmp_path, fault_fmu, monkeypatch):
+    """Raised inside the FMU's Python code, the interrupt would end the call as fmi2Fatal, after
+    which the FMU may not even be freed (and pythonfmu's library corrupted the heap at exit).
+    Held, the step completes, the run stops after its row, and every instance is freed."""
+    freed = []
+    real_free = fmu_slave.FmuSlave._free
+
+    def counting_free(self):
+        freed.append(self.name)
+        real_free(self)
+    monkeypatch.setattr(fmu_slave.FmuSlave, "_free", counting_free)
+    with pytest.raises(KeyboardInterrupt):
+        run_system(_two_faults(tmp_path, fault_fmu, signal_time=1.0), tmp_path / "r", progress=False)
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and summary["error"] == "interrupted (SIGINT)"
+    assert sorted(freed) == ["A", "B"]                          # neither was left fatal
+    rows = (tmp_path / "r" / "results.csv").read_text().splitlines()
+    assert float(rows[-1].split(",")[0]) == summary["t_last_row_s"] == pytest.approx(1.0)   # the row after it
 
 
 def _fake_fmu(path, model_description=None, entries=None):

@@ -16,7 +16,9 @@ from triwheel.orchestration import run_system, section_v_system
 from triwheel.orchestration.core.errors import SimulationError
 from triwheel.orchestration.study import interrupts, run as run_module
 from triwheel.orchestration.study.cli import main
-from triwheel.orchestration.study.results_folder import owned
+from triwheel.orchestration.study import results_folder
+from triwheel.orchestration.study.errors import BadUsageError
+from triwheel.orchestration.study.results_folder import LOCK_NAME, owned
 
 #: The console script (as a user starts it); ``python -m`` adds runpy's own handling of Ctrl-C.
 _SCRIPT = Path(sys.executable).with_name("triwheel")
@@ -31,6 +33,37 @@ def test_a_second_run_into_a_busy_folder_is_refused(tmp_path, capsys):
         assert main(["run", "--in-process", "--t-end", "0.1", "--no-progress", "--out", str(out)]) == 2
     assert "is in use by another run" in capsys.readouterr().err
     assert (out / "results.csv").read_text() == "the other run's rows\n"
+
+
+def test_the_lock_file_goes_with_its_owner_and_a_stale_one_is_taken_over(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / LOCK_NAME).write_text("99999")                # left by an owner that was killed: not locked
+    assert main(["run", "--in-process", "--t-end", "0.1", "--no-progress", "--out", str(out)]) == 0
+    assert not (out / LOCK_NAME).exists()
+
+
+def test_a_lock_file_removed_as_it_was_opened_is_not_trusted(tmp_path, monkeypatch):
+    """The owner before us ended between our open and our lock: we hold a file no longer in the
+    folder, which a third process would not see; we must take the one in the folder."""
+    out = tmp_path / "out"
+    out.mkdir()
+    opened = []
+
+    def open_then_owner_ends(path, mode):
+        fh = open(path, mode)
+        if not opened:
+            os.unlink(path)                              # the previous owner's release
+        opened.append(fh)
+        return fh
+    monkeypatch.setattr(results_folder, "open", open_then_owner_ends, raising=False)
+    with owned(out):
+        monkeypatch.undo()
+        assert len(opened) == 2 and opened[0].closed and not opened[1].closed
+        assert os.stat(out / LOCK_NAME).st_ino == os.fstat(opened[1].fileno()).st_ino
+        with pytest.raises(BadUsageError, match="is in use by another run"):
+            with owned(out):
+                pass
 
 
 def test_an_input_error_leaves_earlier_results_alone(tmp_path, capsys):
@@ -77,13 +110,13 @@ def test_an_interrupt_inside_a_component_is_an_interruption(tmp_path, monkeypatc
 
 
 def test_a_failed_summary_write_is_exit_1_with_a_message(tmp_path, monkeypatch, capsys):
-    real_write = run_module._write_json
+    real_write = run_module.write_json
 
     def full_disk(path, data, sort_keys=False):
         if path.name == "summary.json" and data.get("status") != "running":
             raise OSError(28, "No space left on device")
         real_write(path, data, sort_keys)
-    monkeypatch.setattr(run_module, "_write_json", full_disk)
+    monkeypatch.setattr(run_module, "write_json", full_disk)
     result = run_system(section_v_system(), tmp_path, t_end=0.2, in_process=True, progress=False, figures=False)
     assert result.exit_code == 1
     assert "cannot write the summary: No space left on device" in capsys.readouterr().err
@@ -119,15 +152,30 @@ def test_sigterm_is_an_interruption_with_rows_flushed_and_exit_143(tmp_path):
     assert 0 < summary["t_last_row_s"] <= summary["t_reached_s"] < 900
 
 
-@pytest.mark.parametrize("delay", [0.4, 1.0, 2.0])   # from 0.4 s: after Python's own start-up
-def test_ctrl_c_during_start_up_prints_no_traceback(tmp_path, delay):
+@pytest.mark.parametrize("delay,signum", [(0.4, signal.SIGINT), (1.0, signal.SIGTERM), (2.0, signal.SIGINT)])
+def test_a_signal_during_start_up_prints_no_traceback(tmp_path, delay, signum):
+    """From 0.4 s on: after Python's own start-up, while triwheel imports (held until the imports
+    are done) or already runs."""
     proc = subprocess.Popen(CLI + ["run", "--in-process", "--t-end", "1", "--out", str(tmp_path / "o"),
                                    "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     time.sleep(delay)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signum)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode in (0, 130), err.decode()        # 0: it finished before the signal
-    assert "Traceback" not in err.decode()
+    assert proc.returncode in (0, 128 + signum), err.decode()        # 0: it finished before the signal
+    assert "Traceback" not in err.decode() and "Exception ignored" not in err.decode()
+
+
+def test_a_signal_after_the_command_returned_leaves_its_exit_code():
+    """The exit (temporary folders removed, libraries unloaded) runs with SIGINT and SIGTERM
+    blocked: a signal then neither cuts the clean-up short nor changes the exit code."""
+    code = ("import os, signal, sys\n"
+            "from triwheel.orchestration.entry import main\n"
+            "code = main(['--help'])\n"
+            "os.kill(os.getpid(), signal.SIGTERM)\n"
+            "os.kill(os.getpid(), signal.SIGINT)\n"
+            "sys.exit(code)\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr
 
 
 @pytest.mark.fmu

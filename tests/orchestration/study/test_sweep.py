@@ -137,6 +137,7 @@ def test_existing_scheduler_and_worker_give_the_same_table(local_sweep, spec_fil
     assert _model_columns(remote) == _model_columns(local)
 
 
+@pytest.mark.slow
 def test_a_failing_run_is_a_row_and_the_others_go_on(fmu_dir, existing_cluster, tmp_path, capsys):
     spec = tmp_path / "fail.toml"
     spec.write_text('[sweep]\nt_end = 1.0\n[axes]\n"Plant.m_p" = [24.0, -5.0, 30.0]\n')

@@ -155,6 +155,10 @@ def test_malformed_spec_through_the_cli_exits_2_with_one_line(tmp_path, capsys):
     assert "not valid TOML" in capsys.readouterr().err
     assert main(["sweep", "montecarlo", "--workers", "0", "--no-progress"]) == 2
     assert "--workers 0: must be >= 1" in capsys.readouterr().err
+    for bad in ("0", "-5", "inf", "nan"):
+        assert main(["sweep", "montecarlo", "--worker-timeout", bad, "--out", str(tmp_path / "w"), "--no-progress"]) == 2
+        assert f"--worker-timeout {float(bad):g}: must be a positive number of seconds" in capsys.readouterr().err
+    assert not (tmp_path / "w").exists()
     assert main(["sweep", "nosuchspec", "--no-progress"]) == 2
     assert "spec file not found (shipped specs: montecarlo, rate_grid)" in capsys.readouterr().err
 
