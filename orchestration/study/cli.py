@@ -237,9 +237,11 @@ def _main(argv) -> int:
         parser = _build_parser()
         args = parser.parse_args(argv)
         builtin = {"run": _cmd_run, "build": _cmd_build, "info": _cmd_info, "validate": _cmd_validate}
-        if args.command in builtin:
-            return builtin[args.command](args)
-        return COMMANDS[args.command].run(args)
+        command = builtin.get(args.command) or COMMANDS[args.command].run
+        code = command(args)
+        if interrupts.received() is not None:      # held during an FMU call the command made last
+            return interrupted(interrupts.received())
+        return code
     except BrokenPipeError:     # output piped into e.g. head
         return EXIT_OK
     except interrupts.Terminated:

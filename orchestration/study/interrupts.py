@@ -9,7 +9,6 @@ a held signal at its next :func:`check` (:class:`Checkpoint` does at every recor
 """
 
 import signal
-import sys
 import threading
 from contextlib import contextmanager
 
@@ -33,9 +32,8 @@ def _handler(signum, frame):
 
 
 def _in_fmu_call(frame) -> bool:
-    files = {getattr(sys.modules.get(name), "__file__", None) for name in FMU_CALLERS} - {None}
     while frame is not None:
-        if frame.f_code.co_filename in files:
+        if frame.f_globals.get("__name__") in FMU_CALLERS:
             return True
         frame = frame.f_back
     return False
@@ -54,8 +52,7 @@ class Checkpoint:
         self.every = every
 
     def observe(self, k, t, values) -> None:
-        if _RECEIVED:
-            raise_received()
+        check()
 
 
 def received():
