@@ -2,13 +2,14 @@
 
 Not part of the default test run (it takes many minutes). Usage:
 
-    python3 tests/stress/faults.py [--signals 100] [--rounds 20] [--sweeps 1] [--seed 0]
+    python3 tests/stress/faults.py [--signals 100] [--rounds 20] [--sweeps 2] [--seed 0]
 
-- signals: FMU runs (``--t-end 20``) sent SIGINT or SIGTERM at a random moment: a quarter
-  in the first 3 s of start-up, the others within 3 s of the run taking its folder. Each must end 130 or 143 (or 0 if it finished first) with no
-  traceback; once the run has taken its folder, summary.json says "interrupted" with the
-  signal, results.csv ends in a complete row at ``t_last_row_s``; no temporary folder is left
-  (checked after each run); no lock file is left in the run's folder.
+- signals: FMU runs (``--t-end 60``, about 7 s) sent SIGINT or SIGTERM at a random moment: a
+  quarter in the first 3 s of start-up, the others within 3 s of the run taking its folder, so
+  that every signal comes before the run's end. Each must end 130 or 143 with no traceback;
+  once the run has taken its folder, summary.json says "interrupted" with the signal and
+  results.csv ends in a complete row at ``t_last_row_s``; no temporary folder is left (checked
+  after each run), nor a lock file in the run's folder.
 - rounds: three first runs started together into a fresh FMU folder: all exit 0 and write
   the same CSV.
 - sweeps: an 8-run sweep on 2 local workers whose worker processes are all killed twice
@@ -40,8 +41,6 @@ def _check_interrupted(out: Path, code: int, err: str) -> str:
         return "traceback: " + err[-300:]
     if (out / ".triwheel.lock").exists():
         return "the lock file is left in the results folder"
-    if code == 0:
-        return ""
     if code not in (130, 143):
         return f"exit {code}: {err[-300:]}"
     summary_file = out / "summary.json"
@@ -70,7 +69,7 @@ def signals(n, fmus, work, rng):
         sig = rng.choice((signal.SIGINT, signal.SIGTERM))
         in_start_up = i % 4 == 0                   # a quarter in start-up, the rest while the run runs
         delay = rng.uniform(0.2, 3.0) if in_start_up else rng.uniform(0.0, 3.0)
-        proc = subprocess.Popen(CLI + ["run", "--t-end", "20", "--fmu-dir", str(fmus), "--out", str(out),
+        proc = subprocess.Popen(CLI + ["run", "--t-end", "60", "--fmu-dir", str(fmus), "--out", str(out),
                                        "--no-progress"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
         if not in_start_up:                        # from the moment the run has taken its folder
             while proc.poll() is None and not (out / "summary.json").exists():
@@ -162,7 +161,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--signals", type=int, default=100)
     ap.add_argument("--rounds", type=int, default=20)
-    ap.add_argument("--sweeps", type=int, default=1)
+    ap.add_argument("--sweeps", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     rng = random.Random(args.seed)
