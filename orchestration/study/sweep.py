@@ -34,8 +34,8 @@ EXIT_OK, EXIT_SOME_FAILED = 0, 1
 #: about 3 MB for 45 s, does not: ``triwheel run OUT/runs/NNNN`` redoes a run in full).
 KEPT_FILES = ("parameters.json", "SystemStructure.ssd")
 #: Seconds to wait for an existing cluster's scheduler to answer, and (default of --worker-timeout)
-#: for its workers: at the start, and after the cluster lost them. A local cluster's nanny brings a
-#: killed worker back with triwheel imported in about 3.3 s on a 2-core machine; a remote or
+#: for its workers: at the start, and after the cluster lost them. A local cluster's nannies bring
+#: killed workers back with triwheel imported in 2.2-3.3 s on a 2-core machine; a remote or
 #: adaptive cluster that starts machines on demand may need more.
 CONNECT_TIMEOUT_S, WORKER_TIMEOUT_S = 20.0, 60.0
 

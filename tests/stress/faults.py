@@ -4,9 +4,10 @@ Not part of the default test run (it takes many minutes). Usage:
 
     python3 tests/stress/faults.py [--signals 100] [--rounds 20] [--sweeps 2] [--seed 0]
 
-- signals: FMU runs (``--t-end 60``, about 7 s) sent SIGINT or SIGTERM at a random moment: a
-  quarter in the first 3 s of start-up, the others within 3 s of the run taking its folder, so
-  that every signal comes before the run's end. Each must end 130 or 143 with no traceback;
+- signals: FMU runs (``--t-end 900``: a loop of about 5 s here) sent SIGINT or SIGTERM at a
+  random moment: a quarter in the first 3 s of start-up, the others within 3 s of the run taking
+  its folder, so that every signal comes before the run's end (a signal after the command has
+  returned is ignored: the exit code is the command's). Each must end 130 or 143 with no traceback;
   once the run has taken its folder, summary.json says "interrupted" with the signal and
   results.csv ends in a complete row at ``t_last_row_s``; no temporary folder is left (checked
   after each run), nor a lock file in the run's folder.
@@ -69,7 +70,7 @@ def signals(n, fmus, work, rng):
         sig = rng.choice((signal.SIGINT, signal.SIGTERM))
         in_start_up = i % 4 == 0                   # a quarter in start-up, the rest while the run runs
         delay = rng.uniform(0.2, 3.0) if in_start_up else rng.uniform(0.0, 3.0)
-        proc = subprocess.Popen(CLI + ["run", "--t-end", "60", "--fmu-dir", str(fmus), "--out", str(out),
+        proc = subprocess.Popen(CLI + ["run", "--t-end", "900", "--fmu-dir", str(fmus), "--out", str(out),
                                        "--no-progress"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
         if not in_start_up:                        # from the moment the run has taken its folder
             while proc.poll() is None and not (out / "summary.json").exists():
