@@ -180,7 +180,7 @@ def _run_owned(system, out_dir, t_end, every, coupling, in_process, fmu_dir, pro
             for name in RESULT_FILES:
                 (out_dir / name).unlink(missing_ok=True)
             write_json(summary_file, {"status": "running", "t_end_s": t_end, "coupling": coupling,
-                                       "in_process": in_process, "pid": os.getpid()})
+                                      "in_process": in_process, "pid": os.getpid()})
             write_json(out_dir / "parameters.json", params, sort_keys=True)
             write_ssd(system, out_dir / SSD_NAME)
             if results_csv:
