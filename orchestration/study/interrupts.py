@@ -14,7 +14,8 @@ from contextlib import contextmanager
 
 #: Exit status of a process ended by a signal it handled: 128 + the signal's number (shell convention).
 EXIT_SIGINT, EXIT_SIGTERM = 128 + signal.SIGINT, 128 + signal.SIGTERM
-_RECEIVED = []
+_RECEIVED = []                  # every signal received since install() or forget()
+_HELD = []                      # those that came during an FMU call and were not raised yet
 
 
 class Terminated(KeyboardInterrupt):
@@ -27,7 +28,9 @@ FMU_CALLERS = ("triwheel.orchestration.core.fmu_slave", "triwheel.orchestration.
 
 def _handler(signum, frame):
     _RECEIVED.append(signum)
-    if not _in_fmu_call(frame):
+    if _in_fmu_call(frame):
+        _HELD.append(signum)              # raised by the next check()
+    else:
         raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
 
 
@@ -42,6 +45,7 @@ def _in_fmu_call(frame) -> bool:
 def check() -> None:
     """Raise the interruption of a signal received (held during an FMU call), if any."""
     if _RECEIVED:
+        _HELD.clear()                   # raised now: no later block is to raise it again
         raise_received()
 
 
@@ -66,7 +70,9 @@ def raise_received():
 
 
 def forget() -> None:
+    """Forget the signals received so far, also one held and not yet raised."""
     _RECEIVED.clear()
+    _HELD.clear()
 
 
 def install() -> None:
@@ -85,7 +91,10 @@ def handled():
         yield
         return
     previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    held = list(_HELD)                  # held in an FMU call before the block: the block's to raise
     forget()
+    _RECEIVED.extend(held)
+    _HELD.extend(held)
     install()
     try:
         yield

@@ -109,6 +109,20 @@ def test_an_interrupt_inside_a_component_is_an_interruption(tmp_path, monkeypatc
     monkeypatch.setattr(run_module.Execution, "run", real_run)
 
 
+def test_a_signal_held_before_the_run_began_stops_it_before_it_touches_the_folder(tmp_path):
+    """Held in an FMU call made before the run (the command line reads FMUs to type --set values),
+    the signal is the run's to raise: not forgotten when the run installs its handlers."""
+    interrupts.forget()
+    interrupts._RECEIVED.append(signal.SIGTERM)         # what the handler does during an FMU call
+    interrupts._HELD.append(signal.SIGTERM)
+    with pytest.raises(interrupts.Terminated):
+        run_system(section_v_system(), tmp_path / "r", t_end=0.2, in_process=True, progress=False)
+    assert not (tmp_path / "r" / "summary.json").exists()
+    result = run_system(section_v_system(), tmp_path / "r", t_end=0.2, in_process=True, progress=False,
+                        figures=False)
+    assert result.exit_code == 0                        # raised once: the next run is not interrupted
+
+
 def test_a_failed_summary_write_is_exit_1_with_a_message(tmp_path, monkeypatch, capsys):
     real_write = run_module.write_json
 
