@@ -4,8 +4,10 @@ SIGTERM raises :class:`Terminated` (a KeyboardInterrupt), so the same clean-up r
 flushed, summary written, temporary folders removed). A signal that arrives during a call into
 an FMU is held: pythonfmu runs the FMU's Python code in this interpreter, and an exception
 raised there ends the call as fmi2Fatal, after which FMI 2.0 allows no call at all, not even
-fmi2FreeInstance; pythonfmu's library left that way corrupted the heap at exit. The run raises
-a held signal at its next :func:`check` (:class:`Checkpoint` does at every recorded row).
+fmi2FreeInstance; pythonfmu's library left that way corrupted the heap at exit. So is one that
+arrives in a finalizer (``__del__``), where Python would print the exception and drop it. The
+run raises a held signal at its next :func:`check` (:class:`Checkpoint` does at every recorded
+row); a signal stays received until the interruption has been reported.
 """
 
 import signal
@@ -14,8 +16,7 @@ from contextlib import contextmanager
 
 #: Exit status of a process ended by a signal it handled: 128 + the signal's number (shell convention).
 EXIT_SIGINT, EXIT_SIGTERM = 128 + signal.SIGINT, 128 + signal.SIGTERM
-_RECEIVED = []                  # every signal received since install() or forget()
-_HELD = []                      # those that came during an FMU call and were not raised yet
+_RECEIVED = []                  # the signals received and not yet reported (forget())
 
 
 class Terminated(KeyboardInterrupt):
@@ -28,24 +29,24 @@ FMU_CALLERS = ("triwheel.orchestration.core.fmu_slave", "triwheel.orchestration.
 
 def _handler(signum, frame):
     _RECEIVED.append(signum)
-    if _in_fmu_call(frame):
-        _HELD.append(signum)              # raised by the next check()
-    else:
+    if not _held_here(frame):
         raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
 
 
-def _in_fmu_call(frame) -> bool:
+def _held_here(frame) -> bool:
+    """Whether an exception raised at ``frame`` could not reach the run: inside a call into an FMU
+    (pythonfmu would turn it into fmi2Fatal) or a finalizer (Python prints it and drops it)."""
     while frame is not None:
-        if frame.f_globals.get("__name__") in FMU_CALLERS:
+        if frame.f_globals.get("__name__") in FMU_CALLERS or frame.f_code.co_name == "__del__":
             return True
         frame = frame.f_back
     return False
 
 
 def check() -> None:
-    """Raise the interruption of a signal received (held during an FMU call), if any."""
+    """Raise the interruption of a signal received and not yet reported (held during an FMU call,
+    or dropped where it was raised), if any."""
     if _RECEIVED:
-        _HELD.clear()                   # raised now: no later block is to raise it again
         raise_received()
 
 
@@ -60,7 +61,7 @@ class Checkpoint:
 
 
 def received():
-    """The first signal received since :func:`install` (or :func:`forget`), or None."""
+    """The first signal received and not yet reported (see :func:`forget`), or None."""
     return _RECEIVED[0] if _RECEIVED else None
 
 
@@ -70,9 +71,8 @@ def raise_received():
 
 
 def forget() -> None:
-    """Forget the signals received so far, also one held and not yet raised."""
+    """Forget the signals received so far (they have been reported)."""
     _RECEIVED.clear()
-    _HELD.clear()
 
 
 def install() -> None:
@@ -86,18 +86,22 @@ def install() -> None:
 
 @contextmanager
 def handled():
-    """SIGINT and SIGTERM handled within the block (main thread only), the previous handlers after it."""
+    """SIGINT and SIGTERM handled within the block (main thread only), the previous handlers after it.
+
+    A signal received before the block and not yet reported (held in an FMU call the command line
+    made, or dropped by a finalizer it was raised in) is the block's to raise at its first
+    :func:`check`; the signals are forgotten when the block ends with the interruption (reported).
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    held = list(_HELD)                  # held in an FMU call before the block: the block's to raise
-    forget()
-    _RECEIVED.extend(held)
-    _HELD.extend(held)
     install()
     try:
         yield
+    except KeyboardInterrupt:
+        forget()
+        raise
     finally:
         for s, h in previous.items():
             signal.signal(s, h if h is not None else signal.SIG_DFL)

@@ -114,13 +114,30 @@ def test_a_signal_held_before_the_run_began_stops_it_before_it_touches_the_folde
     the signal is the run's to raise: not forgotten when the run installs its handlers."""
     interrupts.forget()
     interrupts._RECEIVED.append(signal.SIGTERM)         # what the handler does during an FMU call
-    interrupts._HELD.append(signal.SIGTERM)
     with pytest.raises(interrupts.Terminated):
         run_system(section_v_system(), tmp_path / "r", t_end=0.2, in_process=True, progress=False)
     assert not (tmp_path / "r" / "summary.json").exists()
     result = run_system(section_v_system(), tmp_path / "r", t_end=0.2, in_process=True, progress=False,
                         figures=False)
     assert result.exit_code == 0                        # raised once: the next run is not interrupted
+
+
+def test_a_signal_in_a_finalizer_is_held_not_dropped(monkeypatch):
+    """Raised inside __del__, the interrupt would be printed ("Exception ignored") and dropped."""
+    dropped = []
+    monkeypatch.setattr(sys, "unraisablehook", dropped.append)     # where Python sends it
+    class Finalized:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(10000):                    # the handler runs in here, inside __del__
+                pass
+    interrupts.forget()
+    with pytest.raises(KeyboardInterrupt):
+        with interrupts.handled():
+            Finalized()                               # collected at once
+            interrupts.check()
+    assert dropped == []
+    assert interrupts.received() is None              # reported by the exception: forgotten
 
 
 def test_a_failed_summary_write_is_exit_1_with_a_message(tmp_path, monkeypatch, capsys):
