@@ -5,7 +5,8 @@ flushed, summary written, temporary folders removed). A signal that arrives duri
 an FMU is held: pythonfmu runs the FMU's Python code in this interpreter, and an exception
 raised there ends the call as fmi2Fatal, after which FMI 2.0 allows no call at all, not even
 fmi2FreeInstance; pythonfmu's library left that way corrupted the heap at exit. So is one that
-arrives in a finalizer (``__del__``), where Python would print the exception and drop it. The
+arrives while a recorder records or writes a row, and one in a finalizer (``__del__``), where
+Python would print the exception and drop it. The
 run raises a held signal at its next :func:`check` (:class:`Checkpoint` does at every recorded
 row); a signal stays received until the interruption has been reported.
 """
@@ -23,8 +24,11 @@ class Terminated(KeyboardInterrupt):
     """The process received SIGTERM."""
 
 
-#: Modules whose frames on the stack mean "inside a call into an FMU" (or a callback from it).
-FMU_CALLERS = ("triwheel.orchestration.core.fmu_slave", "triwheel.orchestration.core.fmu_calls")
+#: Modules whose code a signal does not interrupt (it is held, and raised by the next check()):
+#: calls into an FMU and callbacks from it (pythonfmu would turn the exception into fmi2Fatal),
+#: and the recorders (a row half recorded, a block half written to the CSV writer's pipe).
+HELD_IN = ("triwheel.orchestration.core.fmu_slave", "triwheel.orchestration.core.fmu_calls",
+           "triwheel.orchestration.core.recorder", "triwheel.orchestration.study.analysis_recorder")
 
 
 def _handler(signum, frame):
@@ -34,10 +38,10 @@ def _handler(signum, frame):
 
 
 def _held_here(frame) -> bool:
-    """Whether an exception raised at ``frame`` could not reach the run: inside a call into an FMU
-    (pythonfmu would turn it into fmi2Fatal) or a finalizer (Python prints it and drops it)."""
+    """Whether ``frame`` is in code of :data:`HELD_IN` or in a finalizer (Python would print the
+    exception and drop it)."""
     while frame is not None:
-        if frame.f_globals.get("__name__") in FMU_CALLERS or frame.f_code.co_name == "__del__":
+        if frame.f_globals.get("__name__") in HELD_IN or frame.f_code.co_name == "__del__":
             return True
         frame = frame.f_back
     return False

@@ -2,6 +2,7 @@
 summary.json says "running" then how the run ended (SIGTERM, an interrupt inside a component,
 a full disk); Ctrl-C in start-up prints no traceback; temporary folders go with the process."""
 
+import importlib
 import json
 import os
 import signal
@@ -138,6 +139,15 @@ def test_a_signal_in_a_finalizer_is_held_not_dropped(monkeypatch):
             interrupts.check()
     assert dropped == []
     assert interrupts.received() is None              # reported by the exception: forgotten
+
+
+@pytest.mark.parametrize("module", interrupts.HELD_IN)
+def test_a_signal_is_held_in_fmu_calls_and_recorders(module):
+    """Each module named exists, and a frame of its code (or called from it) holds the signal."""
+    namespace = dict(vars(importlib.import_module(module)))          # its __name__, not its objects
+    exec("import sys\ndef here():\n    return sys._getframe()\n", namespace)
+    assert interrupts._held_here(namespace["here"]())
+    assert not interrupts._held_here(sys._getframe())
 
 
 def test_a_failed_summary_write_is_exit_1_with_a_message(tmp_path, monkeypatch, capsys):
