@@ -6,9 +6,9 @@ an FMU is held: pythonfmu runs the FMU's Python code in this interpreter, and an
 raised there ends the call as fmi2Fatal, after which FMI 2.0 allows no call at all, not even
 fmi2FreeInstance; pythonfmu's library left that way corrupted the heap at exit. So is one that
 arrives while a recorder records or writes a row, and one in a finalizer (``__del__``), where
-Python would print the exception and drop it. The
-run raises a held signal at its next :func:`check` (:class:`Checkpoint` does at every recorded
-row); a signal stays received until the interruption has been reported.
+Python would print the exception and drop it. The run raises a held signal at its next
+:func:`check` (:class:`Checkpoint` does at every recorded row); a signal stays received until
+the interruption has been reported.
 """
 
 import signal
