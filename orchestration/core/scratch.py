@@ -17,6 +17,11 @@ from pathlib import Path
 
 from .errors import ScratchSpaceError
 
+try:
+    import fcntl
+except ImportError:                 # not POSIX: no owner files, nothing removed as left behind
+    fcntl = None
+
 #: The file in each folder made here that its process holds locked (``flock``) while it lives.
 OWNER_FILE = ".triwheel-owner"
 #: Folders made here start with this; only such folders are ever removed as left behind.
@@ -69,10 +74,11 @@ def remove_folder(folder) -> None:
 def remove_left_behind(where) -> list:
     """Remove the folders in ``where`` made by processes that are gone (their owner file is not
     locked); the folders removed."""
+    if fcntl is None:
+        return []
     try:
-        import fcntl
         names = os.listdir(where)
-    except (ImportError, OSError):
+    except OSError:
         return []
     removed = []
     for name in names:
@@ -92,9 +98,7 @@ def remove_left_behind(where) -> list:
 def _hold(folder):
     """The owner file of ``folder``, created and locked for this process's lifetime (None where
     there is no ``fcntl``)."""
-    try:
-        import fcntl
-    except ImportError:
+    if fcntl is None:
         return None
     fh = open(os.path.join(folder, OWNER_FILE), "wb")
     try:

@@ -28,6 +28,7 @@ from .report_claims import evaluate
 from .report_html import page
 from .report_plan import DEFAULT_SEEDS, make_plan
 from .report_rules import RULE_VARIANTS, max_compensation, rule_text, write_variants
+from .results_folder import make_out_dir
 from .report_runs import execute_plan
 from .scenario import COMPENSATOR, section_v_system
 
@@ -120,11 +121,7 @@ def make_report(out_dir, *, seeds=DEFAULT_SEEDS, scheduler=None, workers=None, t
     t_end = system.stop_time if t_end is None else t_end
     if not t_end > system.start_time:
         raise BadUsageError(f"--t-end {t_end!r}: must be > {system.start_time!r} s")
-    out_dir = Path(out_dir)
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise BadUsageError(f"--out {out_dir}: cannot be created: {exc.strerror}") from None
+    out_dir = make_out_dir(out_dir)
     base_text = rule_text()
     rule_paths = write_variants(out_dir, base_text)
     rule_texts = {name: rule_paths[name].read_text() for name in RULE_VARIANTS}

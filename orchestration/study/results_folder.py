@@ -6,6 +6,11 @@ from pathlib import Path
 
 from .errors import BadUsageError
 
+try:
+    import fcntl
+except ImportError:                 # not POSIX: no lock
+    fcntl = None
+
 #: The lock file in a results folder while a run owns it; its content is the owner's process id
 #: (for the message). The owner removes it when it ends; one left by a killed owner is taken over.
 LOCK_NAME = ".triwheel.lock"
@@ -13,16 +18,24 @@ LOCK_NAME = ".triwheel.lock"
 ATTEMPTS = 5
 
 
+def make_out_dir(out_dir) -> Path:
+    """``out_dir`` created if need be; BadUsageError naming it if it cannot be."""
+    out_dir = Path(out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BadUsageError(f"--out {out_dir}: cannot be created: {exc.strerror}") from None
+    return out_dir
+
+
 @contextmanager
 def owned(out_dir, what="run"):
     """Hold ``out_dir``'s lock for the block; BadUsageError at once if another process holds it."""
     path = Path(out_dir) / LOCK_NAME
-    try:
-        import fcntl
-    except ImportError:             # not POSIX: no lock
+    if fcntl is None:
         yield
         return
-    fh = _take(path, out_dir, what, fcntl)
+    fh = _take(path, out_dir, what)
     with fh:
         fh.seek(0)
         fh.truncate()
@@ -35,7 +48,7 @@ def owned(out_dir, what="run"):
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
-def _take(path: Path, out_dir, what, fcntl):
+def _take(path: Path, out_dir, what):
     """The lock file, opened and locked, that is still the one at ``path``."""
     for _ in range(ATTEMPTS):
         try:

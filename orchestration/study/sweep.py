@@ -23,7 +23,7 @@ from pathlib import Path
 from ...components.errors import TriwheelError
 from .errors import BadUsageError
 from .json_files import write_json
-from .results_folder import owned
+from .results_folder import make_out_dir, owned
 from .run import run_system
 from ..core.scratch import scratch_dir
 from ..core.ssp import SSD_NAME, write_ssd
@@ -369,11 +369,7 @@ def run_sweep(spec, out_dir, *, scheduler=None, workers=None, fmu_dir=None, resu
         raise BadUsageError(f"--workers {workers}: must be >= 1")
     if not 0 < worker_timeout < float("inf"):
         raise BadUsageError(f"--worker-timeout {worker_timeout:g}: must be a positive number of seconds")
-    out_dir = Path(out_dir)
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise BadUsageError(f"--out {out_dir}: cannot be created: {exc.strerror}") from None
+    out_dir = make_out_dir(out_dir)
     with owned(out_dir, "sweep"):
         return _sweep_owned(spec, out_dir, scheduler, workers, fmu_dir, resume, progress, plots, worker_timeout)
 
