@@ -49,6 +49,7 @@ def test_model_description_tells_the_truth(fmu_dir, model):
                 assert float(v.start) == spec.default           # start values round-trip exactly
 
 
+@pytest.mark.slow
 def test_rebuild_is_byte_identical(fmu_dir, tmp_path):
     build_all(tmp_path, log=None)
     for model in MODELS:

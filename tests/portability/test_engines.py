@@ -53,6 +53,7 @@ def _position_gap(a, b, ia, ib):
     return float(np.max(np.hypot(a["Plant.x_r"][ia] - b["Plant.x_r"][ib], a["Plant.y_r"][ia] - b["Plant.y_r"][ib])))
 
 
+@pytest.mark.slow
 def test_libcosim_runs_per_fmu_rates_and_equals_jacobi(soft_bundle, triwheel_runs, tmp_path):
     proc, summary = run_engine(soft_bundle, "libcosim", tmp_path / "lc", "--t-end", str(T_COMPARE))
     assert proc.returncode == 0, proc.stderr

@@ -45,6 +45,7 @@ def test_bench_refuses_fewer_than_three_runs(capsys):
     assert "at least 3 runs" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_a_failed_run_exits_1_and_keeps_what_was_measured(fmu_dir, tmp_path, monkeypatch, capsys):
     from triwheel.orchestration.core.fmu_slave import FmuSlave
     real = FmuSlave.do_step

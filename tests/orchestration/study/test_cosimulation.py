@@ -18,6 +18,7 @@ def test_fmu_cosimulation_equals_the_in_process_loop_bit_for_bit(fmu_dir, tmp_pa
     assert result.summary["steps"] == {"KinematicCompensator": 450, "DynamicController": 4500, "Plant": 45000}
 
 
+@pytest.mark.slow
 def test_jacobi_tracks_with_a_softer_steering_gain(fmu_dir, tmp_path):
     # docs/coupling.md: jacobi adds one controller step (10 ms) of delay; the steering loop's time
     # constant I_m / K_s2 is 9 ms at the paper's K_s2 = 10, and the delayed loop diverges. At K_s2 = 5

@@ -193,7 +193,8 @@ def test_sigterm_is_an_interruption_with_rows_flushed_and_exit_143(tmp_path):
     assert 0 < summary["t_last_row_s"] <= summary["t_reached_s"] < 900
 
 
-@pytest.mark.parametrize("delay,signum", [(0.4, signal.SIGINT), (1.0, signal.SIGTERM), (2.0, signal.SIGINT)])
+@pytest.mark.parametrize("delay,signum", [(0.4, signal.SIGINT), (1.0, signal.SIGTERM),
+                                          pytest.param(2.0, signal.SIGINT, marks=pytest.mark.slow)])
 def test_a_signal_during_start_up_prints_no_traceback(tmp_path, delay, signum):
     """From 0.4 s on: after Python's own start-up, while triwheel imports (held until the imports
     are done) or already runs."""
