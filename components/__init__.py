@@ -1,21 +1,26 @@
 """The paper's algorithms as plain Python: plant, controller, compensator, planner, sensor.
 
-No FMI here: ``triwheel.fmus`` wraps these classes one per FMU, and
-``triwheel.orchestration`` can run them directly as the in-process oracle.
+No FMI here: ``triwheel.fmus`` wraps these classes one per FMU, and ``triwheel.study`` can run
+them directly as the in-process oracle. The names below are imported on first use, so that
+importing one module (``triwheel.components.errors``) loads no other.
 """
 
-from .compensator import CompensatorParameters, KinematicCompensator
-from .controller import ControllerParameters, DynamicController
-from .errors import InputError, ParameterError, RuleBaseError, TriwheelError
-from .fuzzy import FuzzyEngine, RuleBase, load_rule_base
-from .plant import Plant, PlantInitialState
-from .planner import Planner, PlannerParameters, SECTION_V_WAYPOINTS
-from .robot import RobotParameters
-from .sensor import PostureSensor, SensorParameters
+from importlib import import_module
 
-__all__ = [
-    "CompensatorParameters", "ControllerParameters", "DynamicController", "FuzzyEngine", "InputError",
-    "KinematicCompensator", "ParameterError", "Plant", "PlantInitialState", "Planner", "PlannerParameters",
-    "PostureSensor", "RobotParameters", "RuleBase", "RuleBaseError", "SECTION_V_WAYPOINTS",
-    "SensorParameters", "TriwheelError", "load_rule_base",
-]
+#: Public name -> the module that defines it.
+_WHERE = {
+    "CompensatorParameters": "compensator", "KinematicCompensator": "compensator",
+    "ControllerParameters": "controller", "DynamicController": "controller",
+    "InputError": "errors", "ParameterError": "errors", "RuleBaseError": "errors", "TriwheelError": "errors",
+    "FuzzyEngine": "fuzzy", "RuleBase": "fuzzy", "load_rule_base": "fuzzy",
+    "Plant": "plant", "PlantInitialState": "plant",
+    "Planner": "planner", "PlannerParameters": "planner", "SECTION_V_WAYPOINTS": "planner",
+    "RobotParameters": "robot", "PostureSensor": "sensor", "SensorParameters": "sensor",
+}
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name):
+    if name in _WHERE:
+        return getattr(import_module(f".{_WHERE[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

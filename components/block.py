@@ -18,6 +18,10 @@ from .errors import InputError, require_positive
 #: is off by about 1e-12 s; 1e-9 leaves three orders of margin and is still a million times
 #: shorter than the plant's 1 ms internal step.
 TIME_TOLERANCE = 1e-9
+#: The longest step one call may take [s]: an hour is 3.6 million steps of the plant's 1 ms RK4
+#: (about a minute of computing); a longer one is almost surely a host's mistake (a step given in
+#: ms, or a stop time as a step), and would hold its caller for hours.
+MAX_STEP = 3600.0
 
 
 def same_instant(a: float, b: float) -> bool:
@@ -50,6 +54,9 @@ class Clock:
         """t + h for a step that starts where the block is; raise :class:`InputError` otherwise."""
         if not (isfinite(h) and h > 0.0):
             raise InputError(f"{self.owner}: step size {h!r} s is not allowed: a step must be finite and > 0 s")
+        if h > MAX_STEP:
+            raise InputError(f"{self.owner}: step size {h!r} s is longer than one step may be ({MAX_STEP:g} s); "
+                             "communicate more often")
         if not (isfinite(t) and same_instant(t, self.time)):
             raise InputError(f"{self.owner}: step requested from t = {t!r} s but the block is at "
                              f"t = {self.time!r} s: a step must start where the last one ended")

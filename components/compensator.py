@@ -33,8 +33,9 @@ flip the turn direction while the robot turns round (docs/reconstruction.md).
 from dataclasses import dataclass
 from math import atan2, copysign, cos, hypot, pi, radians, sin, sqrt
 
+from . import segment
 from .block import SampledBlock, check_finite
-from .errors import require_finite, require_positive
+from .errors import RuleBaseError, require_finite, require_positive
 from .fuzzy import FuzzyEngine, load_rule_base
 from .parameters import group, parameter
 from .planner import Planner, PlannerParameters
@@ -42,7 +43,7 @@ from .robot import RobotParameters
 from .sensor import PostureSensor, SensorParameters
 
 INPUT_NAMES = ("x_r", "y_r", "theta")
-REFERENCE_NAMES = ("y_c1", "y_c2", "u_c1", "u_c2", "u_c1_dot", "u_c2_dot", "t_c")
+REFERENCE_NAMES = segment.NAMES
 DIAGNOSTIC_NAMES = ("x_rd", "y_rd", "theta_d", "phi_d", "x_m", "y_m", "theta_m",
                     "d_e", "los_e", "theta_e", "delta_v", "delta_omega")
 #: Section V: "The scale of Delta v is proportional to v_d with factor 0.6".
@@ -65,7 +66,8 @@ class CompensatorParameters:
     robot: RobotParameters = group(RobotParameters(), prefix="nominal: ", only=("a", "rho_r", "rho_f"))
     speed_gain: float = parameter(SECTION_V_SPEED_GAIN, "1", "Delta v = speed_gain * v_d * fuzzy output (Sec. V)")
     turn_gain: float = parameter(SECTION_V_TURN_GAIN, "m/s2", "Delta omega = turn_gain / v_d * fuzzy output (Sec. V)")
-    rule_file: str = parameter("", "", "fuzzy rule file (TOML); empty: the packaged Table I")
+    rule_file: str = parameter("", "", "fuzzy rule file (TOML); empty: the packaged Table I",
+                               check=lambda path: rule_base(path))
     sample_period: float = parameter(0.1, "s", "compensator sample period")
     y_c1_0: float = parameter(0.0, "rad", "initial corrected spin-angle reference")
     planner: PlannerParameters = group(PlannerParameters())
@@ -75,6 +77,15 @@ class CompensatorParameters:
         for name in ("speed_gain", "turn_gain", "sample_period"):
             object.__setattr__(self, name, require_positive("KinematicCompensator", name, getattr(self, name)))
         object.__setattr__(self, "y_c1_0", require_finite("KinematicCompensator", "y_c1_0", self.y_c1_0))
+
+
+def rule_base(rule_file: str):
+    """The rule base of the parameter ``rule_file`` ('' the packaged Table I); its errors name the
+    parameter."""
+    try:
+        return load_rule_base(rule_file or None)
+    except RuleBaseError as exc:
+        raise RuleBaseError(f"KinematicCompensator: parameter rule_file = {rule_file!r}: {exc}") from None
 
 
 def wrap_angle(angle: float) -> float:
@@ -134,12 +145,7 @@ def corrected_references(ref, dv, dw, a, rho, speed_gain, turn_gain):
 SIGNALS = {
     "x_r": ("m", "true x of the rear-axle centre"), "y_r": ("m", "true y of the rear-axle centre"),
     "theta": ("rad", "true heading"),
-    "y_c1": ("rad", "corrected spin-angle reference at t_c (eq. 34)"),
-    "y_c2": ("rad", "corrected steering reference at t_c (eq. 34)"),
-    "u_c1": ("rad/s", "corrected spin-rate reference at t_c (eq. 33)"),
-    "u_c2": ("rad/s", "corrected steering-rate reference at t_c (eq. 33)"),
-    "u_c1_dot": ("rad/s2", "time derivative of u_c1"), "u_c2_dot": ("rad/s2", "time derivative of u_c2"),
-    "t_c": ("s", "time of this reference segment (the sample time)"),
+    **segment.SIGNALS,
     "x_rd": ("m", "desired x"), "y_rd": ("m", "desired y"), "theta_d": ("rad", "desired heading"),
     "phi_d": ("rad", "desired steering angle"), "x_m": ("m", "measured x"), "y_m": ("m", "measured y"),
     "theta_m": ("rad", "measured heading"), "d_e": ("m", "distance to the desired position"),
@@ -162,7 +168,7 @@ class KinematicCompensator(SampledBlock):
     def __init__(self, params: CompensatorParameters = CompensatorParameters()):
         super().__init__("KinematicCompensator", params.sample_period)
         self.params = params
-        self.engine = FuzzyEngine(load_rule_base(params.rule_file or None))
+        self.engine = FuzzyEngine(rule_base(params.rule_file))
         self.planner = Planner(params.planner, params.robot.rho)
         self.sensor = PostureSensor(params.sensor)
         self._a, self._rho = params.robot.a, params.robot.rho
@@ -196,8 +202,7 @@ class KinematicCompensator(SampledBlock):
 
     def advance(self) -> None:
         """y_c1 over one sample period: the segment's polynomial integrated exactly (eq. 34)."""
-        T = self.clock.period
-        self._y_c1 += T * self.u_c1 + 0.5 * T * T * self.u_c1_dot
+        self._y_c1, _ = segment.at(self.clock.period, self._y_c1, self.u_c1, self.u_c1_dot)
         self.y_c1 = self._y_c1
         self._los_side = self._los_side_next
 

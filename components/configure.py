@@ -10,7 +10,7 @@ fields'. ``SIGNALS`` gives the unit and meaning of every input and output.
 from .compensator import CompensatorParameters, KinematicCompensator
 from .controller import ControllerParameters, DynamicController
 from .errors import ParameterError
-from .parameters import ParameterSpec, flat_specs, from_flat
+from .parameters import ParameterSpec, flat_specs, from_flat, run_checks
 from .plant import Plant, PlantParameters
 
 #: kind -> (component class, default parameters, constructor from the parameter dataclass).
@@ -55,6 +55,14 @@ def _complete(kind, values):
 def parameters(kind: str, values: dict | None = None):
     """The parameter dataclass of ``kind`` from flat values (missing ones take their defaults)."""
     return from_flat(KINDS[kind][1], _complete(kind, values or {}))
+
+
+def check(kind: str, values: dict | None = None):
+    """The parameter dataclass of ``kind`` from flat values, checked as a component built from them
+    would check them (the declarations' own checks, a rule file read), without building one."""
+    params = parameters(kind, values)
+    run_checks(params)
+    return params
 
 
 def _builder(kind):

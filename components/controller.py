@@ -23,6 +23,7 @@ Between sample instants the outputs are held (block.SampledBlock).
 from dataclasses import dataclass
 from math import isfinite
 
+from . import segment
 from .block import SampledBlock, check_finite
 from .dynamics import input_matrix_inverse, regressor
 from .errors import ParameterError, require_positive
@@ -30,8 +31,7 @@ from .parameters import group, parameter
 from .robot import RobotParameters
 
 ENCODER_NAMES = ("varphi_3", "phi", "u1", "u2")
-REFERENCE_NAMES = ("y_c1", "y_c2", "u_c1", "u_c2", "u_c1_dot", "u_c2_dot", "t_c")
-INPUT_NAMES = ENCODER_NAMES + REFERENCE_NAMES
+INPUT_NAMES = ENCODER_NAMES + segment.NAMES
 OUTPUT_NAMES = ("tau1", "tau2", "theta_hat1", "theta_hat2", "theta_hat3", "theta_hat4", "s1", "s2")
 
 
@@ -53,7 +53,7 @@ class ControllerParameters:
             values = tuple(getattr(self, name))
             if len(values) != size:
                 raise ParameterError(f"DynamicController: parameter {name} = {values!r} must have {size} diagonal entries")
-            object.__setattr__(self, name, tuple(require_positive("DynamicController", f"{name}[{i + 1}]", v)
+            object.__setattr__(self, name, tuple(require_positive("DynamicController", f"{name}{i + 1}", v)
                                                  for i, v in enumerate(values)))
         theta = tuple(float(v) for v in self.theta_hat_0)
         if len(theta) != 4 or not all(isfinite(v) for v in theta):
@@ -67,12 +67,7 @@ class ControllerParameters:
 SIGNALS = {
     "varphi_3": ("rad", "encoder: front-wheel spin angle y_1"), "phi": ("rad", "encoder: steering angle y_2"),
     "u1": ("rad/s", "encoder: spin rate"), "u2": ("rad/s", "encoder: steering rate"),
-    "y_c1": ("rad", "corrected spin-angle reference at t_c (eq. 34)"),
-    "y_c2": ("rad", "corrected steering reference at t_c (eq. 34)"),
-    "u_c1": ("rad/s", "corrected spin-rate reference at t_c (eq. 33)"),
-    "u_c2": ("rad/s", "corrected steering-rate reference at t_c (eq. 33)"),
-    "u_c1_dot": ("rad/s2", "time derivative of u_c1"), "u_c2_dot": ("rad/s2", "time derivative of u_c2"),
-    "t_c": ("s", "time of the reference segment"),
+    **segment.SIGNALS,
     "tau1": ("N.m", "spin torque (eq. 40)"), "tau2": ("N.m", "steering torque (eq. 40)"),
     "theta_hat1": ("kg.m2", "estimate of eta_a^2 I_1"), "theta_hat2": ("kg.m2", "estimate of I_2"),
     "theta_hat3": ("kg.m2", "estimate of I_3"), "theta_hat4": ("kg.m2", "estimate of I_m"),
@@ -110,10 +105,8 @@ class DynamicController(SampledBlock):
         lam1, lam2 = self.params.Lambda
         k1, k2 = self.params.K_s
         dt = self.clock.time - t_c                           # reference segment evaluated at t
-        yc1 += dt * uc1 + 0.5 * dt * dt * uc1_dot
-        yc2 += dt * uc2 + 0.5 * dt * dt * uc2_dot
-        uc1 += dt * uc1_dot
-        uc2 += dt * uc2_dot
+        yc1, uc1 = segment.at(dt, yc1, uc1, uc1_dot)
+        yc2, uc2 = segment.at(dt, yc2, uc2, uc2_dot)
         ey1, ey2 = y1 - yc1, y2 - yc2                         # y_tilde
         eu1, eu2 = u1 - uc1, u2 - uc2                         # u_tilde
         s1, s2 = eu1 + lam1 * ey1, eu2 + lam2 * ey2           # (37) s = u_tilde + Lambda y_tilde

@@ -29,14 +29,16 @@ class ParameterSpec:
     tunable: bool = False
 
 
-def parameter(default, unit: str = "", description: str = "", *, tunable: bool = False, flat=None):
+def parameter(default, unit: str = "", description: str = "", *, tunable: bool = False, flat=None, check=None):
     """A dataclass field with its unit and meaning.
 
     For a tuple field, ``description`` may hold ``{i}`` (the entry, from 1) or be one text per
     entry. ``flat = (type, encode, decode)`` stores a structured value as one flat scalar.
+    ``check(value)``: what a value must pass beyond the dataclass's own checks, before a
+    component is built from it (it raises a :class:`~.errors.TriwheelError`).
     """
     return field(default=default, metadata={"unit": unit, "description": description, "tunable": tunable,
-                                            "flat": flat})
+                                            "flat": flat, "check": check})
 
 
 def group(default, *, prefix: str = "", only: tuple | None = None, suffix: str = ""):
@@ -80,6 +82,16 @@ def flat_specs(default, prefix: str = "", only=None, suffix: str = "") -> tuple:
                                 f"{SCALAR_TYPES}, not {f.type!r}")
             out.append(ParameterSpec(name, f.type, value, unit, prefix + text, tunable))
     return tuple(out)
+
+
+def run_checks(params) -> None:
+    """Run the ``check`` of every field of a parameter dataclass instance (groups included)."""
+    for f in fields(params):
+        value = getattr(params, f.name)
+        if f.metadata.get("group"):
+            run_checks(value)
+        elif f.metadata.get("check") is not None:
+            f.metadata["check"](value)
 
 
 def from_flat(default, values: dict, only=None, suffix: str = ""):

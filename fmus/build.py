@@ -8,29 +8,18 @@ together in one process (pythonfmu runs them all in the host's interpreter).
 """
 
 import hashlib
-import json
-import os
 import shutil
 import subprocess
 import sys
 import tempfile
 import zipfile
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..components.errors import TriwheelError
 from . import front
 
-#: Where ``triwheel build`` and ``triwheel run`` put the FMUs unless told otherwise (relative to the cwd).
-DEFAULT_FMU_DIR = Path("build") / "fmus"
 _HERE = Path(__file__).resolve().parent
-_STAMP = "build-stamp.json"
-#: The lock file builders of one FMU folder take in turn (``fcntl.flock``): one builds, the others wait.
-_LOCK = ".build.lock"
-#: Prefix of a builder's private staging folder inside the FMU folder (removed when it ends;
-#: one left by a killed builder is removed by the next builder that holds the lock).
-_STAGING = ".staging-"
 
 
 class BuildError(TriwheelError, RuntimeError):
@@ -74,7 +63,9 @@ def source_digest() -> str:
         h.update(f.name.encode())
         h.update(f.read_bytes())
     import pythonfmu
-    h.update(pythonfmu.__version__.encode())
+
+    from .glue import triwheel_version
+    h.update(f"pythonfmu {pythonfmu.__version__} triwheel {triwheel_version()}".encode())
     return h.hexdigest()
 
 
@@ -156,124 +147,43 @@ ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
 def normalize_zip(fmu: Path) -> None:
-    """Rewrite the FMU with sorted entries, fixed timestamps and permissions: byte-reproducible."""
+    """Rewrite the FMU (in its build folder) with sorted entries, fixed timestamps and permissions:
+    byte-reproducible."""
     with zipfile.ZipFile(fmu) as z:
         items = sorted((i.filename, z.read(i)) for i in z.infolist() if not i.is_dir())
-    tmp = fmu.with_name(f".{fmu.name}.{os.getpid()}.tmp")
-    try:
-        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-            for name, data in items:
-                info = zipfile.ZipInfo(name, ZIP_DATE)
-                info.compress_type = zipfile.ZIP_DEFLATED
-                info.external_attr = 0o644 << 16
-                z.writestr(info, data)
-        os.replace(tmp, fmu)            # atomic: the FMU is the old file or the whole new one
-    finally:
-        tmp.unlink(missing_ok=True)
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, data in items:
+            info = zipfile.ZipInfo(name, ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            z.writestr(info, data)
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+@dataclass(frozen=True)
+class Build:
+    """What :func:`build_all` made: the FMU files, their build digest, and for each FMU without the
+    C front the reason."""
+
+    paths: tuple
+    digest: str
+    without_front: dict
 
 
-@contextmanager
-def _build_lock(out_dir: Path):
-    """Hold the FMU folder's build lock (blocking): concurrent builders take turns."""
-    try:
-        import fcntl
-    except ImportError:             # not POSIX: no lock (the atomic renames still hold)
-        yield
-        return
-    with open(out_dir / _LOCK, "a+") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
-
-
-def _write_atomically(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        tmp.write_text(text)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
-def build_all(out_dir=DEFAULT_FMU_DIR, log=print) -> list:
-    """Build every FMU into ``out_dir``; writes a stamp with the source digest and each FMU's SHA-256.
-
-    Safe against concurrent builders and interruptions: the builder holds the folder's lock,
-    builds into a private staging folder, removes the stamp, moves each FMU into place with an
-    atomic rename and writes the stamp last. A reader (``up_to_date``) trusts an FMU only if its
-    hash is the stamp's, so no half-written or mixed state is ever taken for a build.
-    """
+def build_all(out_dir, log=print) -> Build:
+    """Build every FMU into the folder ``out_dir`` (created; FMUs of the same names replaced)."""
     out_dir = Path(out_dir)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise BuildError(f"FMU folder {str(out_dir)!r} cannot be created: {exc.strerror}") from None
-    with _build_lock(out_dir):
-        return _build_locked(out_dir, log)
-
-
-def _build_locked(out_dir: Path, log) -> list:
-    for stale in out_dir.glob(_STAGING + "*"):          # left by a builder that was killed
-        shutil.rmtree(stale, ignore_errors=True)
-    staging = Path(tempfile.mkdtemp(prefix=_STAGING, dir=out_dir))
-    try:
-        built, without_front = [], {}
-        with tempfile.TemporaryDirectory(prefix="triwheel_front_") as tmp:
-            binary, _ = front.compiled(Path(tmp))      # once for all FMUs (each child says why not, if not)
-            for spec in FMUS:
-                path, reason = build_fmu(spec, staging, binary)
-                built.append(path)
-                if reason:
-                    without_front[path.name] = reason
-        hashes = {p.name: _sha256(p) for p in built}
-        (out_dir / _STAMP).unlink(missing_ok=True)       # from here on the folder holds no trusted build
-        paths = []
-        for p in built:
-            os.replace(p, out_dir / p.name)
-            paths.append(out_dir / p.name)
+    built, without_front = [], {}
+    with tempfile.TemporaryDirectory(prefix="triwheel_front_") as tmp:
+        binary, _ = front.compiled(Path(tmp))      # once for all FMUs (each child says why not, if not)
+        for spec in FMUS:
+            path, reason = build_fmu(spec, out_dir, binary)
+            built.append(path)
+            if reason:
+                without_front[path.name] = reason
             if log:
-                reason = without_front.get(p.name)
-                log(f"built {out_dir / p.name}" + (f" (without the C front: {reason})" if reason else ""))
-        _write_atomically(out_dir / _STAMP, json.dumps(
-            {"digest": build_digest(not without_front), "fmus": [p.name for p in paths], "sha256": hashes,
-             "without_fmi_front": without_front}, indent=2) + "\n")
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-    return paths
-
-
-def up_to_date(out_dir=DEFAULT_FMU_DIR) -> bool:
-    """True if every FMU in ``out_dir`` was built from the current sources, with the C front if one
-    can be built here (``TRIWHEEL_NO_FMI_FRONT`` set or not), and is the file the stamp names
-    (same SHA-256: not truncated, not replaced, not half-written)."""
-    out_dir = Path(out_dir)
-    try:
-        stamp = json.loads((out_dir / _STAMP).read_text())
-        hashes = stamp.get("sha256") or {}
-        if stamp.get("digest") != build_digest(not front.why_not()):
-            return False
-        return all(hashes.get(f"{s.model}.fmu") == _sha256(out_dir / f"{s.model}.fmu") for s in FMUS)
-    except (OSError, ValueError, AttributeError):
-        return False
-
-
-def ensure_built(out_dir=DEFAULT_FMU_DIR, log=print) -> Path:
-    """Build the FMUs if missing, damaged or out of date; return the directory. Concurrent callers
-    wait for one build (the lock) and then find it up to date."""
-    out_dir = Path(out_dir)
-    if up_to_date(out_dir):
-        return out_dir
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise BuildError(f"FMU folder {str(out_dir)!r} cannot be created: {exc.strerror}") from None
-    with _build_lock(out_dir):
-        if not up_to_date(out_dir):         # another builder may have finished while we waited
-            _build_locked(out_dir, log)
-    return out_dir
+                log(f"built {path}" + (f" (without the C front: {reason})" if reason else ""))
+    return Build(tuple(built), build_digest(not without_front), without_front)

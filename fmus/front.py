@@ -1,13 +1,14 @@
 """Put triwheel's C front (``front/fmi2_front.c``) in front of pythonfmu's library in a built FMU.
 
-The front finalizes Python at exit in C hosts, enforces the FMI 2.0 state machine, returns
-fmi2Error for refused calls, decodes resource URIs, answers fmi2SetReal, fmi2GetReal and
-fmi2DoStep by calling the Python slave directly, and forwards every other call to pythonfmu's
-library, which stays in the FMU as ``<id>_pythonfmu.so``. Its contract with the glue and with
-pythonfmu is ``front_contract.py``, checked here (:func:`why_not`). It is compiled here, for the platform of this machine, with the C
+The front passes every message to the host's logger as data, finalizes Python at exit in C
+hosts, keeps a Python thread state for each host thread, enforces the FMI 2.0 state machine,
+checks the GUID and the FMU states a host passes, returns fmi2Error for refused calls, decodes
+resource URIs, and forwards every call to pythonfmu's library, which stays in the FMU as
+``<id>_pythonfmu.so``. Its contract with the glue and with pythonfmu is ``front_contract.py``,
+checked here (:func:`why_not`). It is compiled here, for the platform of this machine, with the C
 compiler and the Python headers of this interpreter; where either is missing (or
-:data:`DISABLE_VARIABLE` is set) the FMU keeps pythonfmu's library alone and works as before,
-only slower. docs/fmus.md gives the measurements and the reasons.
+:data:`DISABLE_VARIABLE` is set) the FMU keeps pythonfmu's library alone, without those
+guarantees. docs/fmus.md gives the reasons.
 """
 
 import os

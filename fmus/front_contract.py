@@ -13,8 +13,9 @@ time (:func:`check`), and the C front's ``#define``s repeat these names (a test 
   returns normally, and the front answers fmi2Error with the reason logged under the category
   :data:`ERROR_CATEGORY`; without a front :func:`refuse` says so (False) and the caller keeps
   pythonfmu's behaviour (a raise is fmi2Fatal; ``do_step`` returning False is fmi2Discard).
-- **pythonfmu's private names** the front relies on: :data:`PRIVATE_NAMES` (the slave's log
-  queue and the fields of its entries), for :data:`PYTHONFMU_VERSION` only.
+- **pythonfmu**: the front forwards every call to pythonfmu's library and relies on how
+  :data:`PYTHONFMU_VERSION` behaves (the slave made within fmi2Instantiate and fmi2Reset, the
+  logger called within the call, :data:`FINALIZE_SYMBOL`); another release is not taken.
 - **Errors the master reads**: messages the front itself logs (refusals, calls in the wrong
   FMI state) are the plain reason, status fmi2Error, category :data:`ERROR_CATEGORY`; Python
   errors are fmi2Fatal with pythonfmu's own text ("Fatal py exception encountered: ...").
@@ -30,12 +31,8 @@ PROTOCOL = 2
 REFUSALS_ATTRIBUTE = "fmi_front_refusals"
 #: The FMI 2.0 log category of the front's own error messages.
 ERROR_CATEGORY = "logStatusError"
-#: The pythonfmu release whose private names the front reads.
+#: The pythonfmu release the front is written for (``pyproject.toml`` pins it).
 PYTHONFMU_VERSION = "0.7.0"
-#: (object, attribute) pairs of pythonfmu's that the front reads and that pythonfmu does not document.
-PRIVATE_NAMES = (("pythonfmu.fmi2slave.Fmi2Slave", "_get_log_queue"),
-                 ("pythonfmu.logmsg.LogMsg", "msg"), ("pythonfmu.logmsg.LogMsg", "category"),
-                 ("pythonfmu.logmsg.LogMsg", "status"))
 #: The library pythonfmu exports beside the FMI functions, which the front calls at exit.
 FINALIZE_SYMBOL = "finalizePythonInterpreter"
 
@@ -55,12 +52,6 @@ def refuse(slave, reason: str) -> bool:
     return True
 
 
-def _resolve(dotted: str):
-    import importlib
-    module, _, name = dotted.rpartition(".")
-    return getattr(importlib.import_module(module), name)
-
-
 def check() -> str:
     """'' if the installed pythonfmu is the one the front was written for, else why not."""
     try:
@@ -68,15 +59,6 @@ def check() -> str:
     except ImportError as exc:
         return f"pythonfmu cannot be imported ({exc})"
     if pythonfmu.__version__ != PYTHONFMU_VERSION:
-        return (f"the C front reads private names of pythonfmu {PYTHONFMU_VERSION}; "
+        return (f"the C front is written for pythonfmu {PYTHONFMU_VERSION}; "
                 f"this is pythonfmu {pythonfmu.__version__}")
-    for owner, attribute in PRIVATE_NAMES:
-        try:
-            obj = _resolve(owner)
-        except (ImportError, AttributeError):
-            return f"pythonfmu {pythonfmu.__version__} has no {owner}"
-        if owner.endswith("LogMsg"):
-            obj = obj(0, "", "")                       # the fields are set by the constructor
-        if not hasattr(obj, attribute):
-            return f"pythonfmu {pythonfmu.__version__}: {owner} has no {attribute}"
     return ""

@@ -27,6 +27,8 @@ from . import front_contract
 from .variables import add_units, input_variable, output_variable, parameter_variable, resolve_rule_file
 
 COMPONENT_CLASSES = {kind: cls for kind, (cls, _, _) in KINDS.items()}
+#: What a refused get returns to pythonfmu for each type (the front answers fmi2Error).
+_ZERO = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}
 HANDOVER_MODULE = front_contract.HANDOVER_MODULE
 
 
@@ -47,7 +49,6 @@ class ComponentSlave(Fmi2Slave):
     fmi_front_protocol = front_contract.PROTOCOL    # the C front's contract (fmus/front_contract.py)
     author = "triwheel"
     license = "MIT"
-    version = "0.1.0"
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -81,16 +82,19 @@ class ComponentSlave(Fmi2Slave):
         setattr(self, front_contract.REFUSALS_ATTRIBUTE, None)
         _hand_over(self)
 
+    def _refuse(self, reason, result=None):
+        """Refuse the current FMI call: with the C front fmi2Error with ``reason`` logged (and
+        ``result`` returned to pythonfmu); pythonfmu alone has no fmi2Error: a raise, fmi2Fatal."""
+        if front_contract.refuse(self, reason):
+            return result
+        raise TriwheelError(reason)
+
     # -- values ----------------------------------------------------------------
     def _set_parameter(self, name, value):
         if self._initialized and not self._tunable[name]:
-            # FMI 2.0: a fixed parameter is set before fmi2ExitInitializationMode only. With the C
-            # front the call is refused (fmi2Error); pythonfmu alone has no fmi2Error: a raise is fmi2Fatal.
-            reason = (f"{self.kind}: parameter {name} is fixed: it can only be set before "
-                      f"initialization ends (got {value!r} during the run)")
-            if front_contract.refuse(self, reason):
-                return
-            raise TriwheelError(reason)
+            # FMI 2.0: a fixed parameter is set before fmi2ExitInitializationMode only
+            return self._refuse(f"{self.kind}: parameter {name} is fixed: it can only be set before "
+                                f"initialization ends (got {value!r} during the run)")
         self._params[name] = value
         if self._initialized:                  # a tunable parameter changed during the run
             self._retune()
@@ -161,10 +165,51 @@ class ComponentSlave(Fmi2Slave):
             self._fresh = True
         return read(comp)
 
+    def _not_of(self, kind, call, vrs, settable):
+        """Why ``call`` cannot serve these value references ('' if it can), the variable named: each
+        must be a ``kind`` variable of this FMU, and an input or a parameter to be set."""
+        for vr in vrs:
+            var = self.vars.get(vr)
+            if var is None or type(var).__name__ != kind:
+                what = "no variable" if var is None else f"{var.name}, a {type(var).__name__}"
+                article = "an" if kind == "Integer" else "a"
+                return (f"{self.kind}: {call}: value reference {vr} is {what}, not {article} {kind} variable "
+                        "of this FMU")
+            if settable and var.setter is None:
+                return (f"{self.kind}: {call}: {var.name} is an {var.causality.name}: only inputs and "
+                        "parameters can be set")
+        return ""
+
+    def _checked(self, kind, call, vrs, values=None):
+        """pythonfmu's own get (``values`` None) or set of ``kind`` values, after the check."""
+        why = self._not_of(kind, call, vrs, settable=values is not None)
+        if why:
+            return self._refuse(why, None if values is not None else [_ZERO[kind]] * len(vrs))
+        method = getattr(super(), f"{'set' if values is not None else 'get'}_{kind.lower()}")
+        return method(vrs) if values is None else method(vrs, values)
+
+    def get_integer(self, vrs):
+        return self._checked("Integer", "fmi2GetInteger", vrs)
+
+    def get_boolean(self, vrs):
+        return self._checked("Boolean", "fmi2GetBoolean", vrs)
+
+    def get_string(self, vrs):
+        return self._checked("String", "fmi2GetString", vrs)
+
+    def set_integer(self, vrs, values):
+        return self._checked("Integer", "fmi2SetInteger", vrs, values)
+
+    def set_boolean(self, vrs, values):
+        return self._checked("Boolean", "fmi2SetBoolean", vrs, values)
+
+    def set_string(self, vrs, values):
+        return self._checked("String", "fmi2SetString", vrs, values)
+
     def _get_real_first(self, vrs):
         key = tuple(vrs)
         if not all(vr in self._output_vr for vr in key):
-            return super().get_real(vrs)
+            return self._checked("Real", "fmi2GetReal", key)
         self._readers[key] = attribute_reader(tuple(self._output_vr[vr] for vr in key))
         self._ensure_component()
         return self.get_real(vrs)
@@ -179,7 +224,7 @@ class ComponentSlave(Fmi2Slave):
     def _set_real_first(self, vrs, values):
         key = tuple(vrs)
         if not all(vr in self._input_vr for vr in key):
-            return super().set_real(vrs, values)
+            return self._checked("Real", "fmi2SetReal", key, values)
         names = self._writers[key] = tuple(self._input_vr[vr] for vr in key)
         self._set_inputs(names, values)
 
@@ -188,9 +233,10 @@ class ComponentSlave(Fmi2Slave):
         self._start_time = float(start_time or 0.0)
 
     def exit_initialization_mode(self):
-        # An invalid parameter raises: pythonfmu 0.7.0 turns that into fmi2Fatal and passes the message
-        # to the logger (it has no way to return fmi2Error; logging first would lose the message).
-        self._ensure_component()
+        try:
+            self._ensure_component()
+        except TriwheelError as exc:           # an invalid parameter: refused, with the reason
+            return self._refuse(str(exc))
         self._initialized = True
 
     def do_step(self, current_time, step_size):
@@ -229,6 +275,8 @@ class ComponentSlave(Fmi2Slave):
         self.guid = "00000000-0000-0000-0000-000000000000"    # replaced by a content hash below
         root = super().to_xml(model_options)
         root.attrib.pop("generationDateAndTime", None)          # optional; would differ between rebuilds
+        root.set("version", triwheel_version())
+        root.set("generationTool", f"triwheel {triwheel_version()} with {root.get('generationTool')}")
         index = {v.name: i + 1 for i, v in enumerate(self.vars.values())}
         for node, var in zip(root.find("ModelVariables"), self.vars.values()):
             real = node.find("Real")
@@ -238,7 +286,6 @@ class ComponentSlave(Fmi2Slave):
                                                                                 self._cls.signals.items()}})
         # doStep(t, k h) equals k steps of h with the inputs held, for h a whole number of internal
         # steps (plant) or any h (sampled blocks): a master may merge steps nobody observes
-        # (orchestration/master.py, "coalesce")
         vendor = Element("VendorAnnotations")
         SubElement(SubElement(vendor, "Tool", name="triwheel"), "StepInvariant")
         root.insert(list(root).index(root.find("ModelVariables")), vendor)
@@ -255,6 +302,15 @@ class ComponentSlave(Fmi2Slave):
             SubElement(initial, "Unknown", index=str(index[name]))
         root.set("guid", "{%s}" % content_guid(self.resources, tostring(root)))
         return root
+
+
+def triwheel_version() -> str:
+    """The version of the installed triwheel (its package metadata, the one version source)."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("triwheel")
+    except PackageNotFoundError:          # a source tree that was never installed
+        return "0+unknown"
 
 
 def content_guid(resources, xml: bytes) -> str:

@@ -1,15 +1,25 @@
-"""Co-simulation of the components: a generic core (``core``) and the Section V study (``study``).
+"""triwheel: FMI co-simulation of the hierarchical tracking controller of a tri-wheeled robot.
 
-``run_system`` and ``section_v_system`` (the study's entry points) are available here too.
+The Python API (``triwheel.simulate``, ``load_system``, ``export``, ``sweep``, ``build_fmus``;
+``docs/api.md``), the version, and the packages: ``triwheel.components`` (the paper's
+algorithms), ``triwheel.fmus`` (the FMUs), ``triwheel.core`` (a generic co-simulation core) and
+``triwheel.study`` (the Section V study and the command line). Importing this package loads none
+of them; each name is imported when first used.
 """
 
-__all__ = ["RunResult", "run_system", "section_v_system"]
+from importlib import import_module
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("triwheel")
+except PackageNotFoundError:           # a source tree that was never installed
+    __version__ = "0+unknown"
+
+_API = ("build_fmus", "export", "load_system", "simulate", "sweep")
+__all__ = ["__version__", *_API]
 
 
 def __getattr__(name):
-    # the study's entry points, imported only when asked for: importing the core alone
-    # (``triwheel.orchestration.core``) then loads nothing of the study
-    if name in __all__:
-        from . import study
-        return getattr(study, name)
+    if name in _API:
+        return getattr(import_module(".study.api", __name__), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,20 +1,58 @@
 """Shared fixtures."""
 
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 
-from triwheel.orchestration import run_system, section_v_system
+from triwheel.study.section_v.run import run_system
+from triwheel.study.section_v.scenario import section_v_system, with_built_fmus
+
 
 @pytest.fixture(scope="session")
 def section_v_clean(tmp_path_factory):
     """The full Section V run in process, no noise (about 1.5 s)."""
     out = tmp_path_factory.mktemp("clean")
-    return run_system(section_v_system(), out, in_process=True, progress=False)
+    return run_system(section_v_system(), out, in_process=True)
 
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory):
-    """The three FMUs, built once per test session (about 3 s)."""
-    from triwheel.fmus.build import build_all
-    out = tmp_path_factory.mktemp("fmus")
-    build_all(out, log=None)
-    return out
+    """The three FMUs, built once per test session into a folder of their own (about 15 s)."""
+    from triwheel.study.fmu_cache import ensure_built
+    return ensure_built(tmp_path_factory.mktemp("fmus"))
+
+
+@pytest.fixture(scope="session")
+def section_v_fmus(fmu_dir):
+    """The Section V system with its FMU sources pointed at the session's FMUs."""
+    return with_built_fmus(section_v_system(), fmu_dir)
+
+
+@pytest.fixture(scope="session")
+def fault_fmu(tmp_path_factory):
+    """The fault-injection FMU (``fault/``), pythonfmu alone, built in a child process (pythonfmu
+    imports the script)."""
+    out = tmp_path_factory.mktemp("fault")
+    code = ("import sys; from pythonfmu import FmuBuilder; "
+            "FmuBuilder.build_FMU(sys.argv[1], dest=sys.argv[2])")
+    subprocess.run([sys.executable, "-c", code, str(Path(__file__).parent / "fault" / "triwheel_test_fault.py"),
+                    str(out)], check=True, capture_output=True)
+    return out / "Fault.fmu"
+
+
+@pytest.fixture(scope="session")
+def fault_fmu_with_front(fault_fmu, tmp_path_factory):
+    """The fault-injection FMU with triwheel's C front before pythonfmu's library (skipped where no
+    front can be built here)."""
+    import shutil
+
+    from triwheel.fmus import front
+    reason = front.why_not()
+    if reason:
+        pytest.skip(f"no C front on this machine: {reason}")
+    path = tmp_path_factory.mktemp("fault-front") / "Fault.fmu"
+    shutil.copy(fault_fmu, path)
+    assert front.attach(path, "Fault") == ""
+    return path

@@ -2,31 +2,37 @@
  * triwheel's FMI 2.0 front: the shared library an importer loads from a triwheel FMU.
  *
  * pythonfmu's own library travels beside it as <id>_pythonfmu.so (FRONT_SUFFIX) and runs the
- * Python slave. The front sits between the importer and it, and does for every host what
- * pythonfmu 0.7.0 does not:
+ * Python slave; every FMI call is forwarded to it. The front sits between the importer and it,
+ * and does for every host what pythonfmu 0.7.0 does not:
  *
+ * - Messages as data: every message to the host's logger, the front's own and pythonfmu's, is
+ *   passed as the argument of a "%s" format, never as the format itself (FMI 2.0's logger is
+ *   printf-like; a '%' in a parameter value or a file name must not be read as a conversion).
+ *   pythonfmu also passes its own component instead of the host's componentEnvironment; the
+ *   front passes the host's.
  * - Exit: where pythonfmu started Python itself (a C host), Python is finalized from a C exit
  *   handler registered again after every instantiate, exitInitializationMode, first doStep,
  *   terminate and free, so it runs before the exit-time destructors of the extension modules
  *   loaded by then (scipy's); the front pins itself in memory so that a host's dlclose does not
  *   take the handler away. pythonfmu alone finalizes from a static destructor registered when
  *   its library was loaded, after those destructors ran: a crash at exit in most runs.
+ * - Thread states: a host thread that has no Python thread state (a C host's) is given one that
+ *   it keeps, so that each call takes the GIL instead of creating and destroying a thread state.
  * - FMI 2.0 state machine: each instance's state is tracked; a call in the wrong state, or any
  *   call after fmi2Fatal, returns fmi2Error with a message (pythonfmu crashes or runs it).
+ * - Checks of the host's arguments: the GUID at fmi2Instantiate against the model description's;
+ *   FMU states only those this instance handed out (an unknown pointer is fmi2Error, not a
+ *   crash), and fmi2FreeFMUstate sets *FMUstate to NULL.
  * - Refusals: a call the slave refuses (fmus/front_contract.py) returns fmi2Error with the reason
  *   logged under "logStatusError" (pythonfmu has only fmi2Fatal and fmi2Discard).
  * - Resources: the resource URI is decoded fully (RFC 3986 percent-encoding, file://localhost);
  *   a missing resource folder is an error at instantiate, not a crash; pythonfmu is given a
  *   path it can use whatever characters the folder's name has.
- * - Fast path: fmi2SetReal, fmi2GetReal and fmi2DoStep go straight to the Python slave's
- *   set_real, get_real and do_step, skipping pythonfmu's C++ layer (Py_BuildValue per value, a
- *   method looked up by name, three strings per call for the log queue). Values cross as
- *   Python floats both ways: the same results bit for bit.
  *
- * Everything else is forwarded. The slave is handed over by the FMU's glue (fmus/glue.py)
- * through the module HANDOVER_MODULE; the contract's Python side is fmus/front_contract.py,
- * whose names the #defines below repeat. Built by fmus/front.py with the stable ABI of Python
- * 3.8; like pythonfmu's library it takes the Python symbols from the process (a Python host, or
+ * The slave's refusal list is handed over by the FMU's glue (fmus/glue.py) through the module
+ * HANDOVER_MODULE; the contract's Python side is fmus/front_contract.py, whose names the
+ * #defines below repeat. Built by fmus/front.py with the stable ABI of Python 3.8; like
+ * pythonfmu's library it takes the Python symbols from the process (a Python host, or
  * libpython preloaded). docs/fmus.md says why this exists and how to build without it.
  */
 #define Py_LIMITED_API 0x03080000
@@ -36,6 +42,7 @@
 #include <dlfcn.h>
 #include <fcntl.h>
 #include <pthread.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -55,6 +62,8 @@
 /* the owner of the interpreter publishes its exit-handler registration here (a capsule) */
 #define EXIT_HANDLER_ATTRIBUTE "exit_handler"
 #define EXIT_HANDLER_CAPSULE HANDOVER_MODULE ".exit_handler"
+/* the largest modelDescription.xml read for the GUID check */
+#define MODEL_DESCRIPTION_LIMIT (16 << 20)
 
 /* pythonfmu's functions, resolved once per loaded front */
 #define FMI2_FUNCTIONS(X) \
@@ -105,25 +114,19 @@ typedef struct {
     char* name;
     char* resources;                  /* the resource folder as pythonfmu gives it to the slave */
     int resources_fd;                 /* an open folder behind resources = /proc/self/fd/N, or -1 */
-    fmi2CallbackLogger logger;
-    fmi2ComponentEnvironment env;
+    fmi2CallbackLogger logger;        /* the host's */
+    fmi2ComponentEnvironment env;     /* the host's */
+    fmi2CallbackFunctions for_pythonfmu; /* the host's callbacks with the front's logger */
     int debug_logging;
     size_t n_categories;
     char** categories;
     int state;                        /* one of the states above */
     int state_before_error;           /* where fmi2SetFMUstate returns to from the error state */
     int pythonfmu_released;           /* pythonfmu released its Python objects (its fmi2Fatal): not freed again */
-    int stepped;                      /* a fast doStep ran: the step status below is ours */
     int stepped_once;                 /* the exit handler was registered after the first step */
-    fmi2Real last_successful_time;
-    int wants_to_terminate;
-    /* the fast path: NULL slave means everything is forwarded */
-    PyObject* slave;
-    PyObject* set_real;
-    PyObject* get_real;
-    PyObject* do_step;
-    PyObject* log_queue;
-    PyObject* refusals;               /* the list the slave appends refusal reasons to */
+    PyObject* refusals;               /* the list the slave appends refusal reasons to, or NULL */
+    fmi2FMUstate* states;             /* the FMU states this instance handed out and not freed */
+    size_t n_states, cap_states;
 } Front;
 
 static void anchor(void) {}
@@ -222,6 +225,30 @@ static void become_owner(void)
     owner = 1;
 }
 
+/* -- thread states ------------------------------------------------------------------------
+ * pythonfmu takes the GIL with PyGILState_Ensure on every call. In a host thread that has no
+ * Python thread state (any thread of a C host: pythonfmu started Python in a thread of its
+ * own), that creates a thread state and PyGILState_Release destroys it again: a few system
+ * calls per FMI call. The front gives such a thread a thread state once and keeps it (the GIL
+ * released): pythonfmu's Ensure then only takes the GIL. A Python host's threads have their own. */
+static void keep_thread_state(void)
+{
+    if (!Py_IsInitialized() || PyGILState_GetThisThreadState() != NULL)
+        return;
+    PyGILState_Ensure();              /* a thread state for this thread, never released ... */
+    PyEval_SaveThread();              /* ... but the GIL is (the state stays this thread's) */
+}
+
+/* The instance whose call into pythonfmu is under way in this thread: pythonfmu's messages are
+ * passed to its host's logger (pythonfmu calls the logger within the call, in the same thread). */
+static __thread void* calling;
+
+static void enter(void* f)
+{
+    calling = f;
+    keep_thread_state();
+}
+
 /* -- logging ------------------------------------------------------------------------------ */
 static int category_passes(const Front* f, const char* category)
 {
@@ -233,19 +260,31 @@ static int category_passes(const Front* f, const char* category)
     return 0;
 }
 
-/* A message of the slave, passed on as pythonfmu's Fmi2Logger does (debug logging on, category). */
-static void log_message(Front* f, fmi2Status status, const char* category, const char* message)
+/* A message to the host: always the argument of "%s", whoever wrote it. */
+static void say(Front* f, fmi2Status status, const char* category, const char* message)
 {
-    if (f->debug_logging && f->logger && category_passes(f, category))
-        f->logger(f->env, f->name, status, category, message);
+    if (f->logger)
+        f->logger(f->env, f->name, status, category ? category : "", "%s", message ? message : "");
+}
+
+/* The logger pythonfmu is given: its messages (which it passes as formats, with no arguments)
+ * go to the host of the instance being called, as data, with the host's environment. */
+static void pythonfmu_logger(fmi2ComponentEnvironment ignored, fmi2String instance, fmi2Status status,
+                             fmi2String category, fmi2String message, ...)
+{
+    (void)ignored;
+    (void)instance;
+    Front* f = calling;
+    if (f)
+        say(f, status, category, message);
 }
 
 /* The front's own error message: passed on whether debug logging is on or not (it explains the
  * fmi2Error returned); with debug logging on, only if its category is among the chosen ones. */
 static void log_error(Front* f, const char* message)
 {
-    if (f->logger && (!f->debug_logging || category_passes(f, ERROR_CATEGORY)))
-        f->logger(f->env, f->name, fmi2Error, ERROR_CATEGORY, message);
+    if (!f->debug_logging || category_passes(f, ERROR_CATEGORY))
+        say(f, fmi2Error, ERROR_CATEGORY, message);
 }
 
 static void enter_error(Front* f)
@@ -311,57 +350,35 @@ static int set_categories(Front* f, int on, size_t n, const fmi2String categorie
     return 1;
 }
 
-/* The slave's queued messages (pythonfmu's Fmi2Slave.log) to the logger, then the queue cleared. */
-static void forward_log_queue(Front* f)
-{
-    Py_ssize_t n = PyList_Size(f->log_queue);
-    for (Py_ssize_t i = 0; i < n; i++) {
-        PyObject* item = PyList_GetItem(f->log_queue, i); /* borrowed */
-        PyObject* msg = PyObject_GetAttrString(item, "msg");
-        PyObject* cat = PyObject_GetAttrString(item, "category");
-        PyObject* st = PyObject_GetAttrString(item, "status");
-        PyObject* msg_b = msg ? PyUnicode_AsUTF8String(msg) : NULL;
-        PyObject* cat_b = (cat && cat != Py_None) ? PyUnicode_AsUTF8String(cat) : NULL;
-        long status = st ? PyLong_AsLong(st) : (long)fmi2Error;
-        PyErr_Clear();
-        log_message(f, (fmi2Status)status, cat_b ? PyBytes_AsString(cat_b) : "",
-                    msg_b ? PyBytes_AsString(msg_b) : "");
-        Py_XDECREF(msg_b);
-        Py_XDECREF(cat_b);
-        Py_XDECREF(msg);
-        Py_XDECREF(cat);
-        Py_XDECREF(st);
-    }
-    if (n > 0)
-        PyList_SetSlice(f->log_queue, 0, n, NULL);
-}
-
-/* After a call into the slave (GIL held): fmi2Error with each reason logged if it refused. */
+/* -- refusals ----------------------------------------------------------------------------- */
+/* After a call into the slave: fmi2Error with each reason logged if it refused. */
 static fmi2Status take_refusals(Front* f, fmi2Status status)
 {
-    Py_ssize_t n = f->refusals ? PyList_Size(f->refusals) : 0;
-    if (n <= 0)
+    if (!f->refusals)
         return status;
+    PyGILState_STATE g = PyGILState_Ensure();
+    Py_ssize_t n = PyList_Size(f->refusals);
     for (Py_ssize_t i = 0; i < n; i++) {
         PyObject* reason = PyList_GetItem(f->refusals, i); /* borrowed */
         PyObject* bytes = reason ? PyUnicode_AsUTF8String(reason) : NULL;
         log_error(f, bytes ? PyBytes_AsString(bytes) : "the call was refused");
         Py_XDECREF(bytes);
     }
-    PyList_SetSlice(f->refusals, 0, n, NULL);
+    if (n > 0)
+        PyList_SetSlice(f->refusals, 0, n, NULL);
     PyErr_Clear();
+    PyGILState_Release(g);
+    if (n <= 0)
+        return status;
     enter_error(f);
     return status > fmi2Error ? status : fmi2Error;
 }
 
-/* The status of a forwarded call, with the state it leads to; refusals read from the slave. */
+/* The status of a call forwarded to pythonfmu, with the state it leads to. */
 static fmi2Status forwarded(Front* f, fmi2Status status)
 {
-    if (f->refusals) {
-        PyGILState_STATE g = PyGILState_Ensure();
-        status = take_refusals(f, status);
-        PyGILState_Release(g);
-    }
+    calling = NULL;
+    status = take_refusals(f, status);
     if (status == fmi2Error) {
         enter_error(f);
     } else if (status == fmi2Fatal) {
@@ -371,44 +388,137 @@ static fmi2Status forwarded(Front* f, fmi2Status status)
     return status;
 }
 
-/* The Python error of a fast call, reported as pythonfmu's handle_py_exception does. */
-static fmi2Status fail(Front* f, const char* what)
+/* Forward a call to pythonfmu: the instance known for its messages first, then the call. */
+#define CALL(f, call) (enter(f), forwarded((f), (call)))
+
+/* -- the GUID ----------------------------------------------------------------------------- */
+/* 1 if guid is the GUID of the model description beside the resource folder (or there is no
+ * model description to check against), else 0 with why set. */
+static int guid_matches(const char* resources, const char* guid, char* why, size_t n_why)
 {
-    PyObject *type, *value, *tb;
-    PyErr_Fetch(&type, &value, &tb);
-    PyErr_NormalizeException(&type, &value, &tb);   /* KeyError(987) rather than pythonfmu's (987,) */
-    forward_log_queue(f);
-    PyObject* repr = value ? PyObject_Repr(value) : NULL;
-    PyObject* repr_b = repr ? PyUnicode_AsUTF8String(repr) : NULL;
-    PyErr_Clear();
-    size_t len = 64 + strlen(what) + (repr_b ? strlen(PyBytes_AsString(repr_b)) : 16);
-    char* text = malloc(len);
-    if (text) {
-        snprintf(text, len, "Fatal py exception encountered: %s\n%s", what,
-                 repr_b ? PyBytes_AsString(repr_b) : "unknown error");
-        log_message(f, fmi2Fatal, "", text);
-        free(text);
+    if (!guid || !*guid) {
+        snprintf(why, n_why, "no GUID given to fmi2Instantiate (FMI 2.0: the modelDescription.xml's guid)");
+        return 0;
     }
-    Py_XDECREF(repr_b);
-    Py_XDECREF(repr);
-    Py_XDECREF(type);
-    Py_XDECREF(value);
-    Py_XDECREF(tb);
-    f->state = FATAL_STATE;           /* pythonfmu's own instance is intact: it can be freed */
-    return fmi2Fatal;
+    size_t n = strlen(resources) + 32;
+    char* file = malloc(n);
+    if (!file) {
+        snprintf(why, n_why, "out of memory");
+        return 0;
+    }
+    snprintf(file, n, "%s/../modelDescription.xml", resources);
+    FILE* fh = fopen(file, "rb");
+    free(file);
+    if (!fh)
+        return 1;                     /* the host kept only the resources: nothing to compare */
+    char* text = malloc(MODEL_DESCRIPTION_LIMIT + 1);
+    size_t len = text ? fread(text, 1, MODEL_DESCRIPTION_LIMIT, fh) : 0;
+    fclose(fh);
+    if (!text) {
+        snprintf(why, n_why, "out of memory");
+        return 0;
+    }
+    text[len] = 0;
+    const char* at = text;
+    while ((at = strstr(at, "guid=\"")) && at > text && !strchr(" \t\r\n", at[-1]))
+        at += 6;                      /* "guid=" inside another name: look on */
+    int ok = 1;
+    if (at) {
+        at += 6;
+        const char* end = strchr(at, '"');
+        size_t k = end ? (size_t)(end - at) : 0;
+        if (end && !(strlen(guid) == k && strncmp(guid, at, k) == 0)) {
+            snprintf(why, n_why, "fmi2Instantiate was given the GUID %.80s, but this FMU's modelDescription.xml "
+                     "has guid %.*s: the host read another FMU's model description", guid, (int)(k < 80 ? k : 80), at);
+            ok = 0;
+        }
+    }
+    free(text);
+    return ok;
 }
 
-/* A new tuple of the n value references (vr) or of the n values as Python floats (value): the
- * other pointer is NULL. NULL with a Python error set on failure. */
-static PyObject* tuple_of(size_t n, const fmi2ValueReference vr[], const fmi2Real value[])
+/* -- the handover ------------------------------------------------------------------------ */
+/* 1 if obj.attr is the string expected (GIL held; a missing attribute is not an error here). */
+static int attribute_is(PyObject* obj, const char* attr, const char* expected)
 {
-    PyObject* t = PyTuple_New((Py_ssize_t)n);
-    for (size_t i = 0; t && i < n; i++) {
-        PyObject* item = vr ? PyLong_FromUnsignedLong(vr[i]) : PyFloat_FromDouble(value[i]);
-        if (!item || PyTuple_SetItem(t, (Py_ssize_t)i, item) < 0)
-            Py_CLEAR(t);
+    PyObject* value = PyObject_GetAttrString(obj, attr);
+    PyObject* bytes = value ? PyUnicode_AsUTF8String(value) : NULL;
+    int same = bytes && expected && strcmp(PyBytes_AsString(bytes), expected) == 0;
+    Py_XDECREF(bytes);
+    Py_XDECREF(value);
+    PyErr_Clear();
+    return same;
+}
+
+/* Give the slave the glue registered last a refusal list (GIL held), if it is this instance's:
+ * the same instance name and resource folder, and the glue's protocol. Otherwise refusals stay
+ * off (the slave then keeps pythonfmu's behaviour). */
+static void take_slave(Front* f)
+{
+    Py_CLEAR(f->refusals);
+    PyObject* module = PyImport_AddModule(HANDOVER_MODULE); /* borrowed; created empty if absent */
+    PyObject* ref = module ? PyObject_GetAttrString(module, "last") : NULL;
+    PyObject* slave = (ref && ref != Py_None) ? PyObject_CallObject(ref, NULL) : NULL; /* a weakref */
+    if (module)
+        PyObject_SetAttrString(module, "last", Py_None);
+    Py_XDECREF(ref);
+    PyObject* protocol = slave && slave != Py_None ? PyObject_GetAttrString(slave, PROTOCOL_ATTRIBUTE) : NULL;
+    int ok = protocol && PyLong_AsLong(protocol) == PROTOCOL && attribute_is(slave, "instance_name", f->name) &&
+             attribute_is(slave, "resources", f->resources);
+    Py_XDECREF(protocol);
+    if (ok) {
+        f->refusals = PyList_New(0);
+        if (f->refusals && PyObject_SetAttrString(slave, REFUSALS_ATTRIBUTE, f->refusals) != 0)
+            Py_CLEAR(f->refusals);
     }
-    return t;
+    Py_XDECREF(slave);
+    PyErr_Clear();
+}
+
+/* -- FMU states --------------------------------------------------------------------------- */
+static int known_state(const Front* f, fmi2FMUstate s, size_t* at)
+{
+    for (size_t i = 0; s && i < f->n_states; i++)
+        if (f->states[i] == s) {
+            if (at)
+                *at = i;
+            return 1;
+        }
+    return 0;
+}
+
+static int remember_state(Front* f, fmi2FMUstate s)
+{
+    if (!s || known_state(f, s, NULL))
+        return 1;
+    if (f->n_states == f->cap_states) {
+        size_t cap = f->cap_states ? 2 * f->cap_states : 8;
+        fmi2FMUstate* grown = realloc(f->states, cap * sizeof *grown);
+        if (!grown)
+            return 0;
+        f->states = grown;
+        f->cap_states = cap;
+    }
+    f->states[f->n_states++] = s;
+    return 1;
+}
+
+static void forget_state(Front* f, size_t at)
+{
+    f->states[at] = f->states[--f->n_states];
+}
+
+/* 1 if s is a state this instance handed out, else 0 with fmi2Error logged. */
+static int state_of(Front* f, fmi2FMUstate s, const char* fn)
+{
+    if (known_state(f, s, NULL))
+        return 1;
+    char text[200];
+    snprintf(text, sizeof text, "%s: %p is not an FMU state of this instance (from fmi2GetFMUstate or "
+             "fmi2DeSerializeFMUstate, not freed)", fn, (void*)s);
+    log_error(f, text);
+    enter_error(f);
+    return 0;
 }
 
 /* -- the resource location ---------------------------------------------------------------- */
@@ -497,8 +607,8 @@ static int ascii(const char* s)
  * whose Python, started by pythonfmu in a C host, decodes file names as ASCII (an embedded
  * interpreter in the C locale): the decoded path itself where it is ASCII and pythonfmu leaves it
  * unchanged, else /proc/self/fd/N of the folder opened here (kept open in f->resources_fd).
- * NULL with why set if there is no such folder. */
-static char* resource_folder(Front* f, const char* uri, char* why, size_t n_why)
+ * NULL with why set if there is no such folder, or the GUID is not the FMU's. */
+static char* resource_folder(Front* f, const char* uri, const char* guid, char* why, size_t n_why)
 {
     if (!uri || !*uri) {
         snprintf(why, n_why, "no resource location given (the FMU's Python code is in its resources folder)");
@@ -520,6 +630,10 @@ static char* resource_folder(Front* f, const char* uri, char* why, size_t n_why)
             return NULL;
         }
     }
+    if (!guid_matches(path, guid, why, n_why)) {
+        free(path);
+        return NULL;
+    }
     if (ascii(path) && !strstr(path, "%20") && !strstr(path, "file://"))
         return path;
     f->resources_fd = open(path, O_PATH | O_DIRECTORY | O_CLOEXEC);
@@ -538,62 +652,6 @@ static char* resource_folder(Front* f, const char* uri, char* why, size_t n_why)
     return proc;
 }
 
-/* -- the handover ------------------------------------------------------------------------ */
-static void drop_slave(Front* f)
-{
-    Py_CLEAR(f->set_real);
-    Py_CLEAR(f->get_real);
-    Py_CLEAR(f->do_step);
-    Py_CLEAR(f->log_queue);
-    Py_CLEAR(f->refusals);
-    Py_CLEAR(f->slave);
-}
-
-/* 1 if obj.attr is the string expected (GIL held; a missing attribute is not an error here). */
-static int attribute_is(PyObject* obj, const char* attr, const char* expected)
-{
-    PyObject* value = PyObject_GetAttrString(obj, attr);
-    PyObject* bytes = value ? PyUnicode_AsUTF8String(value) : NULL;
-    int same = bytes && expected && strcmp(PyBytes_AsString(bytes), expected) == 0;
-    Py_XDECREF(bytes);
-    Py_XDECREF(value);
-    PyErr_Clear();
-    return same;
-}
-
-/* Take the slave the glue registered last (GIL held) if it is this instance's: the same instance
- * name and resource folder, and the glue's protocol. Otherwise the fast path stays off. */
-static void take_slave(Front* f)
-{
-    drop_slave(f);
-    PyObject* module = PyImport_AddModule(HANDOVER_MODULE); /* borrowed; created empty if absent */
-    PyObject* ref = module ? PyObject_GetAttrString(module, "last") : NULL;
-    PyObject* slave = (ref && ref != Py_None) ? PyObject_CallObject(ref, NULL) : NULL; /* a weakref */
-    if (module)
-        PyObject_SetAttrString(module, "last", Py_None);
-    Py_XDECREF(ref);
-    PyObject* protocol = slave && slave != Py_None ? PyObject_GetAttrString(slave, PROTOCOL_ATTRIBUTE) : NULL;
-    int ok = protocol && PyLong_AsLong(protocol) == PROTOCOL && attribute_is(slave, "instance_name", f->name) &&
-             attribute_is(slave, "resources", f->resources);
-    Py_XDECREF(protocol);
-    if (ok) {
-        f->set_real = PyObject_GetAttrString(slave, "set_real");
-        f->get_real = PyObject_GetAttrString(slave, "get_real");
-        f->do_step = PyObject_GetAttrString(slave, "do_step");
-        f->log_queue = PyObject_CallMethod(slave, "_get_log_queue", NULL);
-        f->refusals = PyList_New(0);
-        if (f->set_real && f->get_real && f->do_step && f->log_queue && PyList_Check(f->log_queue) &&
-            f->refusals && PyObject_SetAttrString(slave, REFUSALS_ATTRIBUTE, f->refusals) == 0) {
-            f->slave = slave;
-            slave = NULL;
-        } else {
-            drop_slave(f);
-        }
-    }
-    Py_XDECREF(slave);
-    PyErr_Clear();
-}
-
 /* -- the FMI functions ------------------------------------------------------------------- */
 const char* fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char* fmi2GetVersion(void) { return fmi2Version; }
@@ -603,22 +661,28 @@ static void free_front(Front* f)
     set_categories(f, 0, 0, NULL);
     if (f->resources_fd >= 0)
         close(f->resources_fd);
+    free(f->states);
     free(f->name);
     free(f->resources);
     free(f);
+}
+
+/* fmi2Instantiate's failure before pythonfmu ran: said to the host's logger, as data. */
+static void instantiate_failed(const fmi2CallbackFunctions* functions, const char* name, fmi2Status status,
+                               const char* category, const char* message)
+{
+    if (functions && functions->logger)
+        functions->logger(functions->componentEnvironment, name, status, category, "%s", message);
 }
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions* functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn)
 {
-    fmi2CallbackLogger logger = functions ? functions->logger : NULL;
-    fmi2ComponentEnvironment env = functions ? functions->componentEnvironment : NULL;
     const char* name = instanceName ? instanceName : "";
     pthread_once(&real_once, load_real);
     if (real.error[0] || !real.Instantiate) {
-        if (logger)
-            logger(env, name, fmi2Fatal, "logStatusFatal", real.error);
+        instantiate_failed(functions, name, fmi2Fatal, "logStatusFatal", real.error);
         return NULL;
     }
     Front* f = calloc(1, sizeof *f);
@@ -626,38 +690,52 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (f) {
         f->resources_fd = -1;
         f->name = strdup(name);
-        f->resources = f->name ? resource_folder(f, fmuResourceLocation, why, sizeof why) : NULL;
+        f->resources = f->name ? resource_folder(f, fmuResourceLocation, fmuGUID, why, sizeof why) : NULL;
     }
     if (!f || !f->name || !f->resources) {
-        if (logger)
-            logger(env, name, fmi2Error, ERROR_CATEGORY, why);
+        instantiate_failed(functions, name, fmi2Error, ERROR_CATEGORY, why);
         if (f)
             free_front(f);
         return NULL;
     }
-    f->logger = logger;
-    f->env = env;
+    if (functions) {
+        f->logger = functions->logger;
+        f->env = functions->componentEnvironment;
+        f->for_pythonfmu = *functions;
+    }
+    f->for_pythonfmu.logger = pythonfmu_logger;
+    /* pythonfmu declares canNotUseMemoryManagementFunctions, so a host may pass NULL, but it
+     * allocates through them all the same */
+    if (!f->for_pythonfmu.allocateMemory || !f->for_pythonfmu.freeMemory) {
+        f->for_pythonfmu.allocateMemory = calloc;
+        f->for_pythonfmu.freeMemory = free;
+    }
     f->debug_logging = loggingOn == fmi2True;
     f->state = INSTANTIATED;
     /* pythonfmu strips "file://" and turns "%20" into a space: the folder, as it will use it */
     size_t n = strlen(f->resources) + 8;
     char* location = malloc(n);
     if (!location) {
-        if (logger)
-            logger(env, name, fmi2Error, ERROR_CATEGORY, "out of memory");
+        instantiate_failed(functions, name, fmi2Error, ERROR_CATEGORY, "out of memory");
         free_front(f);
         return NULL;
     }
     snprintf(location, n, "file://%s", f->resources);
     int python_was_running = Py_IsInitialized();
-    fmi2Component c = real.Instantiate(instanceName, fmuType, fmuGUID, location, functions, visible, loggingOn);
+    enter(f);
+    fmi2Component c = real.Instantiate(instanceName, fmuType, fmuGUID, location, &f->for_pythonfmu, visible,
+                                       loggingOn);
+    calling = NULL;
     free(location);
     if (!c) {
+        say(f, fmi2Error, ERROR_CATEGORY, "fmi2Instantiate failed: pythonfmu could not make the slave "
+            "(the messages before this one say why)");
         free_front(f);
         return NULL;
     }
     f->c = c;
     live++;
+    keep_thread_state();
     PyGILState_STATE g = PyGILState_Ensure();
     if (!python_was_running && !registration)
         become_owner();
@@ -672,12 +750,14 @@ void fmi2FreeInstance(fmi2Component c)
     Front* f = FRONT(c);
     if (!f)
         return;
+    enter(f);
     PyGILState_STATE g = PyGILState_Ensure();
-    drop_slave(f);
+    Py_CLEAR(f->refusals);
     schedule_finalize(1);
     PyGILState_Release(g);
     if (!f->pythonfmu_released)
         real.FreeInstance(f->c);
+    calling = NULL;
     free_front(f);
     /* Where pythonfmu did not start Python (a Python host, or another FMU's pythonfmu did), its
      * finalizePythonInterpreter only joins its worker thread, which ended at once, and drops its
@@ -700,20 +780,20 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n,
     ENTER(f, c, ANY_STATE, "fmi2SetDebugLogging")
     if (!set_categories(f, loggingOn == fmi2True, n, categories))
         return refuse(f, "fmi2SetDebugLogging: out of memory for the log categories");
-    return forwarded(f, real.SetDebugLogging(f->c, loggingOn, n, categories));
+    return CALL(f, real.SetDebugLogging(f->c, loggingOn, n, categories));
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real start,
                                fmi2Boolean stopDef, fmi2Real stop)
 {
     ENTER(f, c, INSTANTIATED, "fmi2SetupExperiment")
-    return forwarded(f, real.SetupExperiment(f->c, tolDef, tol, start, stopDef, stop));
+    return CALL(f, real.SetupExperiment(f->c, tolDef, tol, start, stopDef, stop));
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
     ENTER(f, c, INSTANTIATED, "fmi2EnterInitializationMode")
-    fmi2Status s = forwarded(f, real.EnterInitializationMode(f->c));
+    fmi2Status s = CALL(f, real.EnterInitializationMode(f->c));
     if (s <= fmi2Warning)
         f->state = INITIALIZATION_MODE;
     return s;
@@ -722,7 +802,7 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
     ENTER(f, c, INITIALIZATION_MODE, "fmi2ExitInitializationMode")
-    fmi2Status s = forwarded(f, real.ExitInitializationMode(f->c));
+    fmi2Status s = CALL(f, real.ExitInitializationMode(f->c));
     if (s <= fmi2Warning)
         f->state = STEP_COMPLETE;
     schedule_finalize(0);             /* the component is built now: its modules are loaded */
@@ -732,7 +812,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 fmi2Status fmi2Terminate(fmi2Component c)
 {
     ENTER(f, c, STEP_COMPLETE | STEP_FAILED, "fmi2Terminate")
-    fmi2Status s = forwarded(f, real.Terminate(f->c));
+    fmi2Status s = CALL(f, real.Terminate(f->c));
     if (s <= fmi2Warning)
         f->state = TERMINATED;
     schedule_finalize(0);
@@ -742,134 +822,108 @@ fmi2Status fmi2Terminate(fmi2Component c)
 fmi2Status fmi2Reset(fmi2Component c)
 {
     ENTER(f, c, ANY_STATE, "fmi2Reset")
-    fmi2Status s = forwarded(f, real.Reset(f->c));     /* pythonfmu makes a new Python slave */
+    fmi2Status s = CALL(f, real.Reset(f->c));     /* pythonfmu makes a new Python slave */
     if (s > fmi2Warning)
         return s;
     PyGILState_STATE g = PyGILState_Ensure();
     take_slave(f);
     PyGILState_Release(g);
-    f->stepped = f->wants_to_terminate = 0;
     f->state = INSTANTIATED;
     return s;
-}
-
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
-{
-    ENTER(f, c, SETTABLE, "fmi2SetReal")
-    if (!f->slave)
-        return forwarded(f, real.SetReal(f->c, vr, nvr, value));
-    PyGILState_STATE g = PyGILState_Ensure();
-    fmi2Status status = fmi2OK;
-    PyObject* vrs = tuple_of(nvr, vr, NULL);
-    PyObject* values = vrs ? tuple_of(nvr, NULL, value) : NULL;
-    PyObject* res = (vrs && values) ? PyObject_CallFunctionObjArgs(f->set_real, vrs, values, NULL) : NULL;
-    Py_XDECREF(vrs);
-    Py_XDECREF(values);
-    if (!res)
-        status = fail(f, "[setReal] PyObject_CallMethod");
-    else {
-        Py_DECREF(res);
-        forward_log_queue(f);
-        status = take_refusals(f, status);
-    }
-    PyGILState_Release(g);
-    return status;
-}
-
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
-{
-    ENTER(f, c, READABLE, "fmi2GetReal")
-    if (!f->slave)
-        return forwarded(f, real.GetReal(f->c, vr, nvr, value));
-    PyGILState_STATE g = PyGILState_Ensure();
-    fmi2Status status = fmi2OK;
-    PyObject* vrs = tuple_of(nvr, vr, NULL);
-    PyObject* res = vrs ? PyObject_CallFunctionObjArgs(f->get_real, vrs, NULL) : NULL;
-    Py_XDECREF(vrs);
-    if (res && PyList_Check(res) && PyList_Size(res) == (Py_ssize_t)nvr) {
-        for (size_t i = 0; i < nvr; i++) {
-            value[i] = PyFloat_AsDouble(PyList_GetItem(res, (Py_ssize_t)i));
-            if (value[i] == -1.0 && PyErr_Occurred())
-                break;                               /* not a number: reported below */
-        }
-    } else if (res) {
-        PyErr_Format(PyExc_TypeError, "get_real returned %R, expected a list of %zu numbers", res, nvr);
-    }
-    Py_XDECREF(res);
-    if (PyErr_Occurred())
-        status = fail(f, "[getReal] PyObject_CallMethod");
-    else
-        forward_log_queue(f);
-    PyGILState_Release(g);
-    return status;
 }
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
     ENTER(f, c, STEP_COMPLETE, "fmi2DoStep")
-    if (!f->slave) {
-        fmi2Status s = forwarded(f, real.DoStep(f->c, t, h, noSetFMUStatePriorToCurrentPoint));
-        if (s == fmi2Discard)
-            f->state = STEP_FAILED;
-        return s;
-    }
-    PyGILState_STATE g = PyGILState_Ensure();
-    fmi2Status status;
-    PyObject* pt = PyFloat_FromDouble(t);
-    PyObject* ph = PyFloat_FromDouble(h);
-    PyObject* res = (pt && ph) ? PyObject_CallFunctionObjArgs(f->do_step, pt, ph, NULL) : NULL;
-    Py_XDECREF(pt);
-    Py_XDECREF(ph);
-    int ok = res ? PyObject_IsTrue(res) : -1;
-    Py_XDECREF(res);
-    if (ok < 0) {
-        status = fail(f, "[doStep] PyObject_CallMethod");
-    } else {
-        forward_log_queue(f);
-        status = take_refusals(f, ok ? fmi2OK : fmi2Discard);
-        if (status == fmi2Discard) {
-            /* as pythonfmu's fmi2DoStep: false is fmi2Discard, and the FMU wants to terminate */
-            f->wants_to_terminate = 1;
-            f->state = STEP_FAILED;
-        }
-        f->stepped = 1;
-        f->last_successful_time = status == fmi2OK ? t + h : t;
-    }
-    PyGILState_Release(g);
-    if (!f->stepped_once && status == fmi2OK) {
+    fmi2Status s = CALL(f, real.DoStep(f->c, t, h, noSetFMUStatePriorToCurrentPoint));
+    if (s == fmi2Discard)
+        f->state = STEP_FAILED;
+    if (!f->stepped_once && s == fmi2OK) {
         f->stepped_once = 1;              /* the first step may have loaded modules */
         schedule_finalize(0);
     }
-    return status;
-}
-
-fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real* value)
-{
-    ENTER(f, c, ANY_STATE, "fmi2GetRealStatus")
-    if (f->stepped && s == fmi2LastSuccessfulTime) {
-        *value = f->last_successful_time;
-        return fmi2OK;
-    }
-    return forwarded(f, real.GetRealStatus(f->c, s, value));
-}
-
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean* value)
-{
-    ENTER(f, c, ANY_STATE, "fmi2GetBooleanStatus")
-    if (f->stepped && s == fmi2Terminated) {
-        *value = f->wants_to_terminate ? fmi2True : fmi2False;
-        return fmi2OK;
-    }
-    return forwarded(f, real.GetBooleanStatus(f->c, s, value));
+    return s;
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
 {
     ENTER(f, c, ANY_STATE, "fmi2SetFMUstate")
+    if (!state_of(f, state, "fmi2SetFMUstate"))
+        return fmi2Error;
     int from_error = f->state == ERROR_STATE;
-    fmi2Status s = forwarded(f, real.SetFMUstate(f->c, state));
+    fmi2Status s = CALL(f, real.SetFMUstate(f->c, state));
     if (s <= fmi2Warning && from_error)
         f->state = f->state_before_error;      /* FMI 2.0: a stored state restarts after fmi2Error */
+    return s;
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* state)
+{
+    ENTER(f, c, ANY_STATE, "fmi2GetFMUstate")
+    if (!state)
+        return refuse(f, "fmi2GetFMUstate: FMUstate is NULL (it must point to where the state goes)");
+    size_t at;
+    if (*state && known_state(f, *state, &at)) {
+        /* FMI 2.0: a state given back is updated; pythonfmu makes a new one: the old one goes */
+        fmi2Status s = CALL(f, real.FreeFMUstate(f->c, state));
+        if (s > fmi2Warning)
+            return s;
+        forget_state(f, at);
+    }
+    *state = NULL;                        /* anything else the host left there is not a state */
+    fmi2Status s = CALL(f, real.GetFMUstate(f->c, state));
+    if (s <= fmi2Warning && !remember_state(f, *state))
+        return refuse(f, "fmi2GetFMUstate: out of memory");
+    return s;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* state)
+{
+    ENTER(f, c, ANY_STATE, "fmi2FreeFMUstate")
+    if (!state)
+        return refuse(f, "fmi2FreeFMUstate: FMUstate is NULL (it must point to the state to free)");
+    if (known_state(f, (fmi2FMUstate)state, NULL))
+        return refuse(f, "fmi2FreeFMUstate was given the state itself; FMI 2.0 passes its address "
+                         "(fmi2FMUstate*), and sets the state to NULL");
+    if (*state == NULL)
+        return fmi2OK;                    /* FMI 2.0: freeing NULL does nothing */
+    if (!state_of(f, *state, "fmi2FreeFMUstate"))
+        return fmi2Error;
+    size_t at = 0;
+    known_state(f, *state, &at);
+    fmi2Status s = CALL(f, real.FreeFMUstate(f->c, state));
+    if (s <= fmi2Warning) {
+        forget_state(f, at);
+        *state = NULL;
+    }
+    return s;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t* n)
+{
+    ENTER(f, c, ANY_STATE, "fmi2SerializedFMUstateSize")
+    if (!state_of(f, state, "fmi2SerializedFMUstateSize"))
+        return fmi2Error;
+    return CALL(f, real.SerializedFMUstateSize(f->c, state, n));
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte b[], size_t n)
+{
+    ENTER(f, c, ANY_STATE, "fmi2SerializeFMUstate")
+    if (!state_of(f, state, "fmi2SerializeFMUstate"))
+        return fmi2Error;
+    return CALL(f, real.SerializeFMUstate(f->c, state, b, n));
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate* state)
+{
+    ENTER(f, c, ANY_STATE, "fmi2DeSerializeFMUstate")
+    if (!state)
+        return refuse(f, "fmi2DeSerializeFMUstate: FMUstate is NULL (it must point to where the state goes)");
+    *state = NULL;
+    fmi2Status s = CALL(f, real.DeSerializeFMUstate(f->c, b, n, state));
+    if (s <= fmi2Warning && !remember_state(f, *state))
+        return refuse(f, "fmi2DeSerializeFMUstate: out of memory");
     return s;
 }
 
@@ -877,9 +931,13 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
 #define FORWARD(fn, states, call)                  \
     {                                              \
         ENTER(f, c, states, "fmi2" #fn)            \
-        return forwarded(f, real.fn call);         \
+        return CALL(f, real.fn call);              \
     }
 
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[])
+FORWARD(SetReal, SETTABLE, (f->c, vr, n, v))
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[])
+FORWARD(GetReal, READABLE, (f->c, vr, n, v))
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[])
 FORWARD(GetInteger, READABLE, (f->c, vr, n, v))
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[])
@@ -892,16 +950,6 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 FORWARD(SetBoolean, SETTABLE, (f->c, vr, n, v))
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[])
 FORWARD(SetString, SETTABLE, (f->c, vr, n, v))
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s)
-FORWARD(GetFMUstate, ANY_STATE, (f->c, s))
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* s)
-FORWARD(FreeFMUstate, ANY_STATE, (f->c, s))
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t* n)
-FORWARD(SerializedFMUstateSize, ANY_STATE, (f->c, s, n))
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n)
-FORWARD(SerializeFMUstate, ANY_STATE, (f->c, s, b, n))
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate* s)
-FORWARD(DeSerializeFMUstate, ANY_STATE, (f->c, b, n, s))
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
                                         const fmi2ValueReference z[], size_t nz, const fmi2Real du[], fmi2Real dz[])
 FORWARD(GetDirectionalDerivative, READABLE, (f->c, u, nu, z, nz, du, dz))
@@ -915,7 +963,11 @@ fmi2Status fmi2CancelStep(fmi2Component c)
 FORWARD(CancelStep, ANY_STATE, (f->c))
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status* v)
 FORWARD(GetStatus, ANY_STATE, (f->c, s, v))
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real* v)
+FORWARD(GetRealStatus, ANY_STATE, (f->c, s, v))
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer* v)
 FORWARD(GetIntegerStatus, ANY_STATE, (f->c, s, v))
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean* v)
+FORWARD(GetBooleanStatus, ANY_STATE, (f->c, s, v))
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String* v)
 FORWARD(GetStringStatus, ANY_STATE, (f->c, s, v))

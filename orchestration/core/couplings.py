@@ -15,19 +15,19 @@ steps (libcosim's fixed-step algorithm): one step of delay per direct-feedthroug
 """
 
 import itertools
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from .errors import BadSystemError
 from .slave import depends_on_inputs
 
 
-@dataclass(frozen=True)
-class Feed:
+class Feed(NamedTuple):
     """Feeding one slave at a tick: the groups whose values move, and how they are set.
 
     ``setter`` is "all" (set_inputs with every bound input), "some" (set_some_inputs with the
-    inputs at ``positions``) or None (nothing moved, and the slave keeps its inputs: no call). ``sent`` are the groups whose
-    held values are sent, in order; ``alone`` the one group when only one is sent.
+    inputs at ``positions``) or None (nothing moved, and the slave keeps its inputs: no call).
+    ``sent`` are the groups whose held values are sent, in order; ``alone`` the one group when
+    only one is sent. A named tuple: the execution's loop unpacks it as it is.
     """
 
     slave: int
@@ -38,8 +38,7 @@ class Feed:
     alone: int | None
 
 
-@dataclass(frozen=True)
-class TickPlan:
+class TickPlan(NamedTuple):
     """What one tick does: read ``read_first`` (end-of-step values), then the feeds in order,
     then the ``due`` slaves step (in that order)."""
 

@@ -15,7 +15,8 @@ from time import perf_counter, process_time
 
 from .couplings import COUPLINGS
 from .errors import BadSystemError, SimulationError
-from .timegrid import whole_steps
+from .slave import CRITICAL
+from .system import whole_steps
 from .wiring import Wiring
 
 
@@ -114,17 +115,6 @@ class Execution:
                 raise SimulationError(self.names[i], "get outputs", t,
                                       f"output {self.outputs[i][p]} = {vals[p]!r} is not finite")
 
-    def _compiled(self, plan):
-        """A plan with each feed's setter bound to the slave's method, for the hot loop:
-        ([(slave, moves, setter function or None, positions, sent, alone)], due, read_first)."""
-        feeds = []
-        for f in plan.feeds:
-            slave = self.slaves[f.slave]
-            setter = {None: None, "all": slave.set_inputs,
-                      "some": getattr(slave, "set_some_inputs", None)}[f.setter]
-            feeds.append((f.slave, f.moves, setter, f.positions, f.sent, f.alone))
-        return feeds, plan.due, plan.read_first
-
     def stop_tick(self, t_end: float) -> int:
         """The tick of ``t_end``; raise if it is not a whole number of steps of every slave."""
         h, t0 = self.system.base_step, self.system.start_time
@@ -146,6 +136,8 @@ class Execution:
         Each observer has ``every`` (ticks) and ``observe(k, t, values)``; it sees the
         published outputs of every slave at the ticks that are multiples of ``every``
         (``values`` is the execution's own list, changed at the next tick: copy what you keep).
+        The run is one critical section (``core.slave``): a signal is raised by an observer
+        (a checkpoint of the application's), not inside a slave's call.
         """
         t0 = self.system.start_time
         K = self.stop_tick(t_end)
@@ -155,9 +147,10 @@ class Execution:
         wall0, cpu0 = perf_counter(), process_time()
         self._k = 0                                         # the tick reached (set by _loop)
         try:
-            for i in self.coupling.order:                   # initialisation in visiting order
-                self._call(i, "initialize", t0, self.slaves[i].initialize, t0)
-            self._loop(K, comm, record, list(observers), progress)
+            with CRITICAL:
+                for i in self.coupling.order:               # initialisation in visiting order
+                    self._call(i, "initialize", t0, self.slaves[i].initialize, t0)
+                self._loop(K, comm, record, list(observers), progress)
         finally:
             self.stats = RunStats(self._k, dict(zip(self.names, self.steps)), dict(zip(self.names, self.busy)),
                                   perf_counter() - wall0, dict(zip(self.names, self.calls)), process_time() - cpu0)
@@ -181,6 +174,8 @@ class Execution:
         own_steps = [c // f for c, f in zip(comm, self.factors)]       # own steps in each call
         fetch = self._fetcher()
         steppers = [s.do_step for s in self.slaves]
+        set_all = [s.set_inputs for s in self.slaves]
+        set_some = [getattr(s, "set_some_inputs", None) for s in self.slaves]
         clock, chain = perf_counter, itertools.chain.from_iterable
         # each slave's outputs as of its last communication point: what a row at t_k shows
         # (a slave that has stepped past t_k has no value for t_k to give)
@@ -194,12 +189,12 @@ class Execution:
                 initial = snap is None      # tick 0 is visited twice: first to set every input, then as a tick
                 t = t0 + k * h
                 if initial:
-                    feeds, due, first = self._compiled(coupling.initial_plan(comm))
+                    due, first, feeds = coupling.initial_plan(comm)
                 else:
-                    entry = plans.get(k % period)
-                    if entry is None:
-                        entry = plans[k % period] = self._compiled(coupling.plan(k, comm))
-                    feeds, due, first = entry
+                    plan = plans.get(k % period)
+                    if plan is None:
+                        plan = plans[k % period] = coupling.plan(k, comm)
+                    due, first, feeds = plan
                 for src in first:                             # end-of-step values, before anyone is fed
                     if stale[src]:
                         fetch(src, t)
@@ -212,9 +207,9 @@ class Execution:
                         doing = setting[i]
                         c0 = clock()
                         if positions is None:
-                            setter(vals)
+                            set_all[i](vals)
                         else:
-                            setter(positions, vals)
+                            set_some[i](positions, vals)
                         busy[i] += clock() - c0
                         doing = None
                     if initial or refeed[i]:
@@ -256,10 +251,11 @@ class Execution:
     def terminate(self) -> None:
         """Terminate and free every slave; every failure is reported together, after all were tried."""
         failures = []
-        for i, slave in enumerate(self.slaves):
-            try:
-                self._call(i, "terminate", self.system.start_time, slave.terminate)
-            except SimulationError as exc:
-                failures.extend(exc.failures)
+        with CRITICAL:
+            for i, slave in enumerate(self.slaves):
+                try:
+                    self._call(i, "terminate", self.system.start_time, slave.terminate)
+                except SimulationError as exc:
+                    failures.extend(exc.failures)
         if failures:
             raise SimulationError.of(failures)

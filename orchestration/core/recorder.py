@@ -132,6 +132,46 @@ class CsvRecorder:
         detail = self._proc.stderr.read().decode("utf-8", "replace").strip().splitlines()
         return f"{self.path}: the CSV writer failed ({detail[-1] if detail else f'exit {self._proc.returncode}'})"
 
+class ArrayRecorder:
+    """Keeps every ``every``-th row of every output in memory, as :func:`results_array` gives them
+    (``time``, then ``component.variable``): a run's results without a file. At most
+    :data:`MAX_KEPT_VALUES` values (a longer record interval, or a CSV, for more)."""
+
+    def __init__(self, names, outputs, every: int, stop_tick: int | None = None):
+        self.every = every
+        self.columns = ["time"] + [f"{n}.{v}" for n, outs in zip(names, outputs) for v in outs]
+        if stop_tick is not None and (stop_tick // every + 1) * len(self.columns) > MAX_KEPT_VALUES:
+            raise RecordingError(f"{stop_tick // every + 1} rows of {len(self.columns)} columns would be "
+                                 f"more than {MAX_KEPT_VALUES} values in memory: record less often, or to a file")
+        self._flat = array("d")
+        self.busy = 0.0
+
+    @property
+    def rows(self) -> int:
+        return len(self._flat) // len(self.columns)
+
+    def observe(self, k: int, t: float, values) -> None:
+        t0 = perf_counter()
+        flat = self._flat
+        flat.append(t)
+        for vals in values:
+            flat.extend(vals)
+        self.busy += perf_counter() - t0
+
+    def results(self):
+        """The rows as a NumPy structured array, one float field per column."""
+        import numpy as np
+        table = np.frombuffer(self._flat, dtype=float).reshape(-1, len(self.columns))
+        out = np.empty(len(table), dtype=[(c, "f8") for c in self.columns])
+        for j, c in enumerate(self.columns):
+            out[c] = table[:, j]
+        return out
+
+
+#: The most values an :class:`ArrayRecorder` keeps (800 MB of float64).
+MAX_KEPT_VALUES = 100_000_000
+
+
 def _start_writer(path: Path, columns: int):
     """The writer process, or None if it cannot be started (then the recorder formats itself)."""
     session = {"start_new_session": True} if os.name == "posix" else \
@@ -141,3 +181,25 @@ def _start_writer(path: Path, columns: int):
                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, **session)
     except OSError:
         return None
+
+
+def read_results(path, columns=None):
+    """A CSV written by :class:`CsvRecorder` as a NumPy structured array (one field per column,
+    ``time`` first; ``columns``: only those, in that order). Floats are read back bit for bit
+    (the file holds their shortest round-trip repr)."""
+    import numpy as np
+    path = Path(path)
+    with path.open() as f:
+        header = f.readline().rstrip("\n").split(",")
+    if header == [""]:
+        raise RecordingError(f"{path}: empty results file (no header line)")
+    wanted = header if columns is None else list(columns)
+    missing = [c for c in wanted if c not in header]
+    if missing:
+        raise RecordingError(f"{path}: no column {missing[0]!r} (columns: {', '.join(header[:8])}...)")
+    index = [header.index(c) for c in wanted]
+    table = np.loadtxt(path, delimiter=",", skiprows=1, usecols=index, ndmin=2)
+    out = np.empty(len(table), dtype=[(c, "f8") for c in wanted])
+    for j, c in enumerate(wanted):
+        out[c] = table[:, j]
+    return out

@@ -1,6 +1,7 @@
-"""Where a process puts its temporary files, and their removal on every exit Python sees.
+"""Temporary folders (FMU extractions, an archive's contents), removed on every exit Python sees.
 
-A Dask worker's own folder, else the temp folder. Every folder made by :func:`make_folder` is
+They are made in the temp folder (``tempfile.gettempdir()``: ``TMPDIR``, or what the
+application sets ``tempfile.tempdir`` to). Every folder made by :func:`make_folder` is
 removed by :func:`remove_folder` or, at the latest, when the interpreter exits (also after an
 exception, Ctrl-C, or SIGTERM turned into an exception by the caller). A process that Python
 does not see end (SIGKILL, the OOM killer) cannot remove its folders: each holds a lock on an
@@ -11,44 +12,27 @@ process removes the folders whose owner file nobody holds.
 import atexit
 import os
 import shutil
-import sys
 import tempfile
 from pathlib import Path
 
 from .errors import ScratchSpaceError
-
-try:
-    import fcntl
-except ImportError:                 # not POSIX: no owner files, nothing removed as left behind
-    fcntl = None
+from .files import LockFile, abandoned
 
 #: The file in each folder made here that its process holds locked (``flock``) while it lives.
 OWNER_FILE = ".triwheel-owner"
 #: Folders made here start with this; only such folders are ever removed as left behind.
 PREFIX = "triwheel_"
 _PENDING = ".pending-"          # a folder's name until its owner file is held
-_FOLDERS = {}                   # folder -> its locked owner file (None without fcntl)
+_FOLDERS: dict = {}             # folder -> its held owner file
 _SWEPT = set()                  # where this process already looked for folders left behind
 
 
-def scratch_dir() -> Path:
-    """The Dask worker's local directory (Dask removes it with the worker, even one that was
-    killed), or the system's temp folder outside a worker. Never imports Dask itself."""
-    distributed = sys.modules.get("distributed")
-    if distributed is not None:
-        try:
-            return Path(distributed.get_worker().local_directory)
-        except (AttributeError, ValueError):       # not in a worker's task
-            pass
-    return Path(tempfile.gettempdir())
-
-
 def make_folder(prefix: str, within=None) -> str:
-    """A new temporary folder (in ``within``, default :func:`scratch_dir`), removed at exit;
+    """A new temporary folder (in ``within``, default the temp folder), removed at exit;
     ``prefix`` starts with :data:`PREFIX`."""
     if not prefix.startswith(PREFIX):
         raise ValueError(f"temporary folder prefix {prefix!r} must start with {PREFIX!r}")
-    where = scratch_dir() if within is None else Path(within)
+    where = Path(tempfile.gettempdir()) if within is None else Path(within)
     if str(where) not in _SWEPT:
         _SWEPT.add(str(where))
         remove_left_behind(where)
@@ -68,14 +52,12 @@ def remove_folder(folder) -> None:
     shutil.rmtree(folder, ignore_errors=True)
     owner = _FOLDERS.pop(str(folder), None)
     if owner is not None:
-        owner.close()
+        owner.release(remove=False)
 
 
 def remove_left_behind(where) -> list:
     """Remove the folders in ``where`` made by processes that are gone (their owner file is not
     locked); the folders removed."""
-    if fcntl is None:
-        return []
     try:
         names = os.listdir(where)
     except OSError:
@@ -85,28 +67,18 @@ def remove_left_behind(where) -> list:
         folder = os.path.join(where, name)
         if not name.startswith(PREFIX) or folder in _FOLDERS:
             continue
-        try:
-            with open(os.path.join(folder, OWNER_FILE), "rb") as fh:
-                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)      # fails while its process lives
-        except OSError:             # no owner file (not ours, or older), or held: keep it
-            continue
-        shutil.rmtree(folder, ignore_errors=True)
-        removed.append(folder)
+        if abandoned(os.path.join(folder, OWNER_FILE)):   # no owner file (not ours), or held: kept
+            shutil.rmtree(folder, ignore_errors=True)
+            removed.append(folder)
     return removed
 
 
-def _hold(folder):
-    """The owner file of ``folder``, created and locked for this process's lifetime (None where
-    there is no ``fcntl``)."""
-    if fcntl is None:
-        return None
-    fh = open(os.path.join(folder, OWNER_FILE), "wb")
-    try:
-        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        fh.close()
-        raise
-    return fh
+def _hold(folder) -> LockFile:
+    """The owner file of ``folder``, created and held for this process's lifetime."""
+    owner = LockFile(os.path.join(folder, OWNER_FILE))
+    if not owner.take(wait=False):
+        raise OSError(f"{folder}: its owner file is held by another process")
+    return owner
 
 
 def fill(folder, fill_it, what: str) -> None:

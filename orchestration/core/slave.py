@@ -4,8 +4,15 @@ A slave moves values by position: :meth:`Slave.bind` chooses which inputs ``set_
 writes and which outputs ``get_outputs`` returns, in that order. What a slave can do beyond
 that it declares in :class:`Capabilities`; how its outputs depend on its inputs it declares in
 ``dependencies`` (the FMI ``ModelStructure``), from which the sampled coupling orders the slaves.
+
+Calls into slaves run in a critical section (:data:`CRITICAL`): an application's signal handler
+that finds :func:`in_critical_section` true records the signal instead of raising it there, and
+the application raises it at its next checkpoint. An FMU that runs Python in this interpreter
+would otherwise get the exception inside its own code, return fmi2Fatal, and allow no further
+call, not even fmi2FreeInstance.
 """
 
+import threading
 from dataclasses import dataclass
 from typing import Mapping, Protocol, Sequence
 
@@ -57,3 +64,28 @@ def depends_on_inputs(slave, outputs) -> bool:
     """True if any of ``outputs`` may depend directly on an input of ``slave`` (direct feedthrough)."""
     deps = slave.dependencies
     return any(deps.get(o) is None or len(deps[o]) > 0 for o in outputs)
+
+
+_local = threading.local()
+
+
+class _CriticalSection:
+    """``with CRITICAL:`` marks code that a signal must not interrupt (re-entrant, per thread)."""
+
+    __slots__ = ()
+
+    def __enter__(self):
+        _local.depth = getattr(_local, "depth", 0) + 1
+        return self
+
+    def __exit__(self, *exc):
+        _local.depth -= 1
+
+
+#: The critical section around calls into slaves (see the module docstring).
+CRITICAL = _CriticalSection()
+
+
+def in_critical_section() -> bool:
+    """True while this thread runs code inside :data:`CRITICAL` (a signal handler asks this)."""
+    return getattr(_local, "depth", 0) > 0

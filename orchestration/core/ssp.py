@@ -14,13 +14,14 @@ Written with the standard library: pyssp-standard writes SSD but not annotations
 and the subset needed here is small.
 """
 
+import os
 import zipfile
 import zlib
 from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree as ET
 
-from .archives import check_entries
 from .errors import BadSystemError, BadValueError
+from .files import check_archive, read_bounded
 from .scratch import fill, make_folder
 from .system import Component, Connection, System
 from .values import TYPES, parse, to_text, type_of
@@ -49,36 +50,38 @@ def _load_ssd_bytes(path: Path):
     if not path.exists():
         raise BadSystemError(f"{path}: system file not found")
     if path.is_dir():
-        ssd = path / SSD_NAME
-        if not ssd.is_file():
-            raise BadSystemError(f"{path}: folder has no {SSD_NAME}")
-        return ssd.read_bytes(), path, None
+        return read_bounded(path / SSD_NAME, MAX_SSD_BYTES, f"the folder's {SSD_NAME}"), path, None
     if path.suffix.lower() == ".ssp":
-        if not zipfile.is_zipfile(path):
-            raise BadSystemError(f"{path}: not an SSP archive (not a zip file)")
+        check_archive(path, path, MAX_SSP_BYTES, "SSP archive", crc=False)
         try:
             with zipfile.ZipFile(path) as zf:
-                infos = zf.infolist()
-                _check_entries(path, infos)
+                count = sum(PurePosixPath(i.filename).as_posix() == SSD_NAME for i in zf.infolist())
+                if count != 1:
+                    raise BadSystemError(f"{path}: archive has {count or 'no'} {SSD_NAME} entries (expected one)")
                 folder = Path(make_folder("triwheel_ssp_"))
                 fill(folder, lambda: zf.extractall(folder), f"the contents of {path.name}")   # FMUs under resources/
-        except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError) as exc:
+        except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, RuntimeError) as exc:
             raise BadSystemError(f"{path}: damaged SSP archive ({type(exc).__name__}: {exc})") from None
-        return (folder / SSD_NAME).read_bytes(), folder, path
-    return path.read_bytes(), path.parent, None
+        return read_bounded(folder / SSD_NAME, MAX_SSD_BYTES, f"the archive's {SSD_NAME}"), folder, path
+    return read_bounded(path, MAX_SSD_BYTES, "system file"), path.parent, None
 
 
-#: At most this many bytes (uncompressed, all entries together) are extracted from one .ssp.
+#: At most this many bytes (the archive, and its entries uncompressed) are read from one .ssp.
 MAX_SSP_BYTES = 2 << 30
+#: At most this many bytes are read from a system file (.ssd) or a parameter file (.ssv).
+MAX_SSD_BYTES = 16 << 20
 
 
-def _check_entries(path, infos) -> None:
-    """One SystemStructure.ssd, no entry outside the archive, at most MAX_SSP_BYTES in all."""
-    names = [i.filename for i in infos]
-    count = names.count(SSD_NAME)
-    if count != 1:
-        raise BadSystemError(f"{path}: archive has {count or 'no'} {SSD_NAME} entries (expected one)")
-    check_entries(path, infos, MAX_SSP_BYTES, "archive")
+def _inside(base: Path, relative: str, where: str, origin) -> Path:
+    """``base / relative`` for a file the system names relative to its folder: refused if it is
+    absolute or leads out of ``base`` (a system names its own files, nothing else)."""
+    rel = PurePosixPath(relative.replace("\\", "/"))
+    target = Path(os.path.realpath(base / rel))
+    root = Path(os.path.realpath(base))
+    if rel.is_absolute() or (target != root and root not in target.parents):
+        raise BadSystemError(f"{origin}: {where}: {relative!r} is outside the system's folder {root} "
+                             "(a parameter file must lie beside the system file or below it)")
+    return target
 
 
 #: Schemes of a source that names a file elsewhere (not fetched: refused with a clear message).
@@ -160,10 +163,11 @@ def read_system(path) -> tuple:
         params = {}
         for binding in elem.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
             if binding.get("source"):
-                ssv_path = base / binding.get("source")
+                ssv_path = _inside(base, binding.get("source"), f"{where}: parameter file", origin)
+                data = read_bounded(ssv_path, MAX_SSD_BYTES, "parameter file")
                 try:
-                    pset = ET.fromstring(ssv_path.read_bytes())
-                except (OSError, ET.ParseError) as exc:
+                    pset = ET.fromstring(data)
+                except ET.ParseError as exc:
                     raise BadSystemError(f"{origin}: {where}: parameter file {ssv_path}: {exc}") from None
             else:
                 pset = binding.find("ssd:ParameterValues/ssv:ParameterSet", NS)

@@ -1,6 +1,3 @@
-"""The Section V study on the co-simulation core: scenario, runs, metrics, figures, sweeps, bench, CLI."""
-
-from .run import RunResult, run_system
-from .scenario import section_v_system
-
-__all__ = ["RunResult", "run_system", "section_v_system"]
+"""The Section V study on the co-simulation core: the scenario and its run (``section_v``), sweeps
+(``sweeps``), the report (``report``), other tools (``portability``), the command line (``cli``),
+and the Python API (``api``, re-exported by ``triwheel``)."""

@@ -15,14 +15,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from ...components.errors import TriwheelError
-from .errors import BadUsageError
-from .json_files import write_json
+from ..components.errors import TriwheelError
 from ..core.errors import CosimError
-from .run import run_system
-from .scenario import section_v_system
+from .section_v.scenario import section_v_system, with_built_fmus
 
-HELP = "measure the in-process loop, the FMU co-simulation and the master's overhead"
 #: Simulated seconds of `--quick` (for the tests).
 QUICK_T_END = 2.0
 #: Targets of the performance issue (ratios measured side by side in one run).
@@ -42,7 +38,7 @@ LOOP_RUNS_PER_REPEAT = 3
 JACOBI_OVERRIDES = {"DynamicController": {"K_s2": 5.0}}
 
 
-class MeasurementFailed(TriwheelError):
+class MeasurementFailed(TriwheelError, RuntimeError):
     """A run the bench measures failed: no number for it (exit 1, not a usage error).
 
     ``partial``: what the failed section had measured before (kept in the JSON).
@@ -51,15 +47,6 @@ class MeasurementFailed(TriwheelError):
     def __init__(self, message, partial=None):
         super().__init__(message)
         self.partial = partial or {}
-
-
-def add_arguments(parser):
-    parser.add_argument("--quick", action="store_true", help=f"{QUICK_T_END:g} simulated seconds instead of 45")
-    parser.add_argument("--repeat", type=int, default=DEFAULT_REPEAT,
-                        help=f"runs per measurement (default {DEFAULT_REPEAT}, at least 3; the four loops: "
-                             f"{LOOP_RUNS_PER_REPEAT} x as many)")
-    parser.add_argument("--out", type=Path, help="write the results as JSON here")
-    parser.add_argument("--fmu-dir", type=Path, help="FMUs to use (default: build into a temporary folder)")
 
 
 def _stats(values):
@@ -90,12 +77,12 @@ def _wall(summary) -> float:
     return summary["wall_time_s"] + summary["recorder_wait_time_s"]
 
 
-def _one(system, t_end, coupling, in_process, fmu_dir, work):
+def _one(system, t_end, coupling, in_process, library, work):
+    from .section_v.run import run_system
     out = Path(tempfile.mkdtemp(dir=work))
     kind = f"{coupling} {'in-process' if in_process else 'FMU'} run"
     try:
-        result = run_system(system, out, t_end=t_end, coupling=coupling, in_process=in_process, fmu_dir=fmu_dir,
-                            progress=False)
+        result = run_system(system, out, t_end=t_end, coupling=coupling, in_process=in_process, library=library)
     except (TriwheelError, CosimError) as exc:      # refused before it ran (an FMU that does not load ...)
         raise MeasurementFailed(f"{kind} failed: {exc}") from None
     s = result.summary
@@ -106,8 +93,10 @@ def _one(system, t_end, coupling, in_process, fmu_dir, work):
 
 def measure(t_end, repeat, fmu_dir, work, log=print) -> dict:
     """All measurements; returns the JSON-ready dict."""
-    system = section_v_system()
-    runs = {}
+    from .section_v.run import fmu_library
+    system = with_built_fmus(section_v_system(), fmu_dir)
+    library = fmu_library()
+    runs: dict = {}
     plan = [("in_process", system, "sampled", True), ("fmu_sampled", system, "sampled", False),
             ("fmu_jacobi", system.with_parameters(JACOBI_OVERRIDES), "jacobi", False),
             ("in_process_jacobi", system.with_parameters(JACOBI_OVERRIDES), "jacobi", True)]
@@ -115,7 +104,7 @@ def measure(t_end, repeat, fmu_dir, work, log=print) -> dict:
     try:
         for _ in range(repeat * LOOP_RUNS_PER_REPEAT):
             for name, sys_, coupling, in_process in plan:
-                summary = _one(sys_, t_end, coupling, in_process, fmu_dir, work)
+                summary = _one(sys_, t_end, coupling, in_process, library, work)
                 runs.setdefault(name, []).append(summary)
     except MeasurementFailed as exc:
         raise MeasurementFailed(str(exc), {"completed_runs_wall_time_s": {
@@ -167,9 +156,11 @@ def measure(t_end, repeat, fmu_dir, work, log=print) -> dict:
 def engines(t_end, repeat, fmu_dir, work, log=print) -> dict:
     """The exported system in libcosim and Ecos (each run in its own process), wall time of the run."""
     import subprocess
-    from .export import export_bundle
-    bundle = export_bundle(section_v_system().with_parameters(JACOBI_OVERRIDES), Path(work) / "bundle", fmu_dir,
-                           exact_rates=True)          # the schedule of the jacobi loop it is timed against
+
+    from .portability.export import export_bundle
+    system = with_built_fmus(section_v_system(), fmu_dir).with_parameters(JACOBI_OVERRIDES)
+    (Path(work) / "bundle").mkdir()
+    bundle = export_bundle(system, Path(work) / "bundle", exact_rates=True)   # the jacobi loop's schedule
     out = {}
     for engine in ("libcosim", "ecos"):
         walls = []
@@ -186,11 +177,11 @@ def engines(t_end, repeat, fmu_dir, work, log=print) -> dict:
 
 
 def _seconds_per_run(tasks, bundle, work) -> float:
-    """In a child process: mean seconds of :func:`~triwheel.orchestration.study.sweep.execute_run` (the
+    """In a child process: mean seconds of :func:`~triwheel.study.sweeps.worker.execute_run` (the
     sweep's task, without Dask) over ``tasks``, after one warm-up run. Its FMU files and run
     folders go into the bench's ``work`` folder (removed with it), not the system's temp folder."""
     tempfile.tempdir = str(work)
-    from .sweep import execute_run
+    from .sweeps.worker import execute_run
     execute_run(tasks[0], bundle)
     t0 = time.perf_counter()
     for task in tasks:
@@ -217,8 +208,10 @@ def machine_ceiling(spec, fmu_dir, runs, work) -> dict:
     in one process and once split over two running at the same time (no Dask). Two cores that
     slow each other down (shared caches, a hypervisor's siblings) cap any scheduler below 2."""
     import multiprocessing
-    from .sweep import fmu_bundle, make_tasks
-    bundle, base = fmu_bundle(spec.system, fmu_dir)
+
+    from .sweeps.engine import make_tasks
+    from .sweeps.worker import fmu_bundle
+    bundle, base = fmu_bundle(with_built_fmus(spec.system, fmu_dir))
     tasks = make_tasks(spec, base, spec.points[:runs])
     ctx = multiprocessing.get_context("spawn")          # as Dask's workers: nothing inherited
     half = max(1, len(tasks) // 2)
@@ -237,8 +230,10 @@ def sweep_throughput(t_end, runs, fmu_dir, work, repeat=DEFAULT_REPEAT, log=prin
     both alike), and the ceiling two plain processes reach on this machine (:func:`machine_ceiling`).
     The speedup is the ratio of the median rates; the ratio of each pair is kept too."""
     from contextlib import ExitStack
-    from .sweep import local_cluster, run_sweep
-    from .sweep_spec import parse_spec
+
+    from .sweeps.cluster import local_cluster
+    from .sweeps.engine import run_sweep
+    from .sweeps.spec import parse_spec
     def spec(n, name):
         return parse_spec({"sweep": {"name": name, "t_end": t_end}, "fixed": {"KinematicCompensator.noise": True},
                            "axes": {"KinematicCompensator.seed": {"range": {"start": 1, "stop": n}}}})
@@ -270,7 +265,7 @@ def sweep_throughput(t_end, runs, fmu_dir, work, repeat=DEFAULT_REPEAT, log=prin
     return out
 
 
-def _table(report) -> str:
+def table(report) -> str:
     lines = [f"{'measurement':<28}{'median s':>10}{'min s':>10}{'max s':>10}"]
     for name, v in report["wall_time_s"].items():
         lines.append(f"{name:<28}{v['median']:>10.3f}{v['min']:>10.3f}{v['max']:>10.3f}")
@@ -304,45 +299,15 @@ def _table(report) -> str:
     return "\n".join(lines)
 
 
-def run(args) -> int:
-    if args.repeat < 3:
-        raise BadUsageError(f"--repeat {args.repeat}: at least 3 runs per measurement")
-    t_end = QUICK_T_END if args.quick else section_v_system().stop_time
-    report = {}
-    with tempfile.TemporaryDirectory(prefix="triwheel-bench-") as work:
-        fmu_dir = args.fmu_dir
-        if fmu_dir is None:
-            from ...fmus.build import build_all
-            fmu_dir = Path(work) / "fmus"
-            build_all(fmu_dir, log=None)
-        t0 = time.perf_counter()
-        log = lambda m: print(m, file=sys.stderr)  # noqa: E731
-        try:
-            _measure_all(report, t_end, args, fmu_dir, work, log)
-        except MeasurementFailed as exc:
-            # what was measured before the failure is kept (--out), without the table of targets
-            report.update(exc.partial)
-            report["error"] = str(exc)
-            if args.out:
-                write_json(args.out, report)
-            print(f"triwheel: bench: {exc}" + (f" (measured so far: {args.out})" if args.out else ""), file=sys.stderr)
-            return 1
-        report["bench_wall_time_s"] = time.perf_counter() - t0
-    print(_table(report))
-    if args.out:
-        write_json(args.out, report)
-    return 0
-
-
-def _measure_all(report, t_end, args, fmu_dir, work, log) -> None:
+def measure_all(report, t_end, repeat, quick, fmu_dir, work, log) -> None:
     """Fill ``report`` section by section (a failure leaves the sections measured before it)."""
-    report.update(measure(t_end, args.repeat, fmu_dir, work, log=log))
-    report["engines"] = engines(t_end, args.repeat, fmu_dir, work, log=log)
+    report.update(measure(t_end, repeat, fmu_dir, work, log=log))
+    report["engines"] = engines(t_end, repeat, fmu_dir, work, log=log)
     fastest = min(v["median"] for v in report["engines"].values())
     report["targets"]["faster_than_libcosim_and_ecos"] = {
         "value": report["wall_time_s"]["fmu_sampled"]["median"] / fastest, "target": 1.0,
         "met": report["wall_time_s"]["fmu_sampled"]["median"] < fastest}
-    report["sweep_throughput"] = sweep_throughput(t_end, 4 if args.quick else SWEEP_RUNS, fmu_dir, work,
-                                                  repeat=args.repeat, log=log)
+    report["sweep_throughput"] = sweep_throughput(t_end, 4 if quick else SWEEP_RUNS, fmu_dir, work,
+                                                  repeat=repeat, log=log)
     report["targets"]["two_workers_speedup"] = {"value": report["sweep_throughput"]["speedup"], "target": 1.8,
                                                 "met": report["sweep_throughput"]["speedup"] >= 1.8}

@@ -1,6 +1,6 @@
 """Errors of the study's commands, beside the core's (the CLI maps them to exit codes)."""
 
-from ...components.errors import TriwheelError
+from ..components.errors import TriwheelError
 from ..core.errors import BadSystemError, BadValueError, CosimError, RecordingError, SimulationError
 
 __all__ = ["BadSystemError", "BadUsageError", "BadValueError", "CosimError", "RecordingError", "SimulationError"]

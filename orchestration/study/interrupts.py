@@ -1,50 +1,55 @@
-"""Ctrl-C and SIGTERM as interruptions: the signal is remembered, then raised as an exception.
+"""Ctrl-C, SIGTERM and SIGHUP as interruptions: the signal is remembered, then raised as an exception.
 
-SIGTERM raises :class:`Terminated` (a KeyboardInterrupt), so the same clean-up runs (rows
-flushed, summary written, temporary folders removed). A signal that arrives during a call into
-an FMU is held: pythonfmu runs the FMU's Python code in this interpreter, and an exception
-raised there ends the call as fmi2Fatal, after which FMI 2.0 allows no call at all, not even
-fmi2FreeInstance; pythonfmu's library left that way corrupted the heap at exit. So is one that
-arrives while a recorder records or writes a row, and one in a finalizer (``__del__``), where
-Python would print the exception and drop it. The run raises a held signal at its next
-:func:`check` (:class:`Checkpoint` does at every recorded row); a signal stays received until
-the interruption has been reported.
+SIGTERM and SIGHUP raise :class:`Terminated` (a KeyboardInterrupt), so the same clean-up runs
+(rows flushed, summary written, temporary folders removed). A signal that arrives inside the
+core's critical section (``core.slave.CRITICAL``: calls into FMUs and the execution's loop,
+recorders included) is held: pythonfmu runs the FMU's Python code in this interpreter, and an
+exception raised there ends the call as fmi2Fatal, after which FMI 2.0 allows no call at all,
+not even fmi2FreeInstance; pythonfmu's library left that way corrupted the heap at exit. The run
+raises a held signal at its next :func:`check` (:class:`Checkpoint` does at every recorded row).
+A signal stays received until the interruption has been reported, so one that Python dropped
+(raised in a finalizer, ``__del__``) is raised at the next check too; its "Exception ignored"
+is not printed.
 """
 
 import signal
+import sys
 import threading
 from contextlib import contextmanager
 
+from ..core.slave import in_critical_section
+
+#: The signals handled: Ctrl-C, termination (systemd, batch schedulers, kill), a closed terminal.
+SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 #: Exit status of a process ended by a signal it handled: 128 + the signal's number (shell convention).
-EXIT_SIGINT, EXIT_SIGTERM = 128 + signal.SIGINT, 128 + signal.SIGTERM
-_RECEIVED = []                  # the signals received and not yet reported (forget())
+EXIT_SIGINT, EXIT_SIGTERM, EXIT_SIGHUP = 128 + signal.SIGINT, 128 + signal.SIGTERM, 128 + signal.SIGHUP
+_RECEIVED: list = []            # the signals received and not yet reported (forget())
 
 
 class Terminated(KeyboardInterrupt):
-    """The process received SIGTERM."""
-
-
-#: Modules whose code a signal does not interrupt (it is held, and raised by the next check()):
-#: calls into an FMU and callbacks from it (pythonfmu would turn the exception into fmi2Fatal),
-#: and the recorders (a row half recorded, a block half written to the CSV writer's pipe).
-HELD_IN = ("triwheel.orchestration.core.fmu_slave", "triwheel.orchestration.core.fmu_calls",
-           "triwheel.orchestration.core.recorder", "triwheel.orchestration.study.analysis_recorder")
+    """The process received SIGTERM or SIGHUP."""
 
 
 def _handler(signum, frame):
     _RECEIVED.append(signum)
-    if not _held_here(frame):
-        raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+    if not in_critical_section():
+        raise exception_of(signum)
 
 
-def _held_here(frame) -> bool:
-    """Whether ``frame`` is in code of :data:`HELD_IN` or in a finalizer (Python would print the
-    exception and drop it)."""
-    while frame is not None:
-        if frame.f_globals.get("__name__") in HELD_IN or frame.f_code.co_name == "__del__":
-            return True
-        frame = frame.f_back
-    return False
+def exception_of(signum) -> KeyboardInterrupt:
+    """The exception a signal is raised as."""
+    return KeyboardInterrupt() if signum == signal.SIGINT else Terminated()
+
+
+def _unraisable(hook):
+    """sys.unraisablehook that stays silent about an interruption Python dropped in a finalizer
+    (it is still received, and raised at the next check)."""
+    def quiet(unraisable):
+        if isinstance(unraisable.exc_value, KeyboardInterrupt) and _RECEIVED:
+            return
+        hook(unraisable)
+    quiet.triwheel = True
+    return quiet
 
 
 def check() -> None:
@@ -71,7 +76,7 @@ def received():
 
 def raise_received():
     """Raise the interruption of the signal received (an error it caused is reported as it)."""
-    raise Terminated() if received() == signal.SIGTERM else KeyboardInterrupt()
+    raise exception_of(received())
 
 
 def forget() -> None:
@@ -80,17 +85,20 @@ def forget() -> None:
 
 
 def install() -> None:
-    """Handle SIGINT and SIGTERM from now on (main thread only; elsewhere nothing happens). A signal
-    this process was started with ignored (``nohup``, a shell's background job) stays ignored."""
+    """Handle the :data:`SIGNALS` from now on (main thread only; elsewhere nothing happens). A
+    signal this process was started with ignored (``nohup``, a shell's background job) stays
+    ignored."""
     if threading.current_thread() is threading.main_thread():
-        for signum in (signal.SIGINT, signal.SIGTERM):
+        for signum in SIGNALS:
             if signal.getsignal(signum) is not signal.SIG_IGN:
                 signal.signal(signum, _handler)
+        if not getattr(sys.unraisablehook, "triwheel", False):
+            sys.unraisablehook = _unraisable(sys.unraisablehook)
 
 
 @contextmanager
 def handled():
-    """SIGINT and SIGTERM handled within the block (main thread only), the previous handlers after it.
+    """The :data:`SIGNALS` handled within the block (main thread only), the previous handlers after it.
 
     A signal received before the block and not yet reported (held in an FMU call the command line
     made, or dropped by a finalizer it was raised in) is the block's to raise at its first
@@ -99,7 +107,7 @@ def handled():
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous = {s: signal.getsignal(s) for s in SIGNALS}
     install()
     try:
         yield
@@ -112,5 +120,10 @@ def handled():
 
 
 def description(signum) -> str:
-    return {signal.SIGINT: "interrupted (SIGINT)", signal.SIGTERM: "interrupted (SIGTERM)"}.get(
-        signum, "interrupted")
+    """'interrupted (SIGTERM)' and the like, for a summary's error."""
+    return f"interrupted ({signal.Signals(signum).name})" if signum in SIGNALS else "interrupted"
+
+
+def exit_code(signum) -> int:
+    """The exit status of a command ended by ``signum`` (128 + its number)."""
+    return 128 + int(signum)

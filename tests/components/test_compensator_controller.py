@@ -127,10 +127,10 @@ def test_controller_extrapolates_the_reference_segment():
     assert (ctrl.s1, ctrl.s2) == pytest.approx((0.0, 0.0), abs=1e-12)   # on the segment at t = 10 ms
 
 
-@pytest.mark.parametrize("kwargs,message", [({"K_s": (10.0, 0.0)}, r"K_s\[2\] = 0.0"),
+@pytest.mark.parametrize("kwargs,message", [({"K_s": (10.0, 0.0)}, r"K_s2 = 0.0"),
                                             ({"Gamma": (1, 2, 3)}, "Gamma"),
                                             ({"sample_period": -0.01}, "sample_period = -0.01"),
-                                            ({"Lambda": (4.0, float("nan"))}, r"Lambda\[2\] = nan")])
+                                            ({"Lambda": (4.0, float("nan"))}, r"Lambda2 = nan")])
 def test_controller_parameters_rejected(kwargs, message):
     with pytest.raises(ParameterError, match=message):
         ControllerParameters(**kwargs)

@@ -1,4 +1,5 @@
-"""A minimal fmpy driver for tests: one FMU instance with name-based set/get."""
+"""A minimal fmpy driver for tests: one FMU instance with name-based set/get; and the FMU files
+loaded as the study loads them (pythonfmu's hooks)."""
 
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
@@ -11,7 +12,7 @@ def _collecting_callbacks(messages):
     import ctypes
     from fmpy.fmi2 import defaultCallbacks, fmi2CallbackFunctions
     from fmpy.logging import addLoggerProxy
-    from triwheel.orchestration.core import fmu_slave
+    from triwheel.core.fmi import slave as fmu_slave
     route = next(fmu_slave._ROUTE_IDS)
     fmu_slave._ROUTES[route] = messages
     callbacks = fmi2CallbackFunctions()
@@ -66,3 +67,9 @@ class Driven:
         self.fmu.fmi2FreeInstance(self.fmu.component)
         self.fmu.dll.finalizePythonInterpreter()
         self.fmu.freeLibrary()
+
+
+def fmu_file(path):
+    """An FMU file loaded as triwheel's runs load it (with pythonfmu's importer hooks)."""
+    from triwheel.study.section_v.run import fmu_library
+    return fmu_library().load(path)

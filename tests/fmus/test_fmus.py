@@ -11,11 +11,11 @@ from triwheel.components import DynamicController, KinematicCompensator, Plant
 from triwheel.components.configure import PARAMETERS
 from triwheel.fmus import front
 from triwheel.fmus.build import FMUS, build_all
-from triwheel.orchestration import section_v_system
-from triwheel.orchestration.core import Capabilities, Execution
-from triwheel.orchestration.study.models import in_process_slave
+from triwheel.study.section_v.scenario import section_v_system
+from triwheel.core import Capabilities, Execution
+from triwheel.study.section_v.models import in_process_slave
 
-from .fmi_driver import Driven
+from .fmi_driver import Driven, fmu_file
 
 pytestmark = pytest.mark.fmu
 CLASSES = {"Plant": Plant, "DynamicController": DynamicController, "KinematicCompensator": KinematicCompensator}
@@ -51,7 +51,7 @@ def test_model_description_tells_the_truth(fmu_dir, model):
 
 @pytest.mark.slow
 def test_rebuild_is_byte_identical(fmu_dir, tmp_path):
-    build_all(tmp_path, log=None)
+    build_all(tmp_path, log=None)             # the same sources, built again into another folder
     for model in MODELS:
         assert (tmp_path / f"{model}.fmu").read_bytes() == (fmu_dir / f"{model}.fmu").read_bytes()
 
@@ -169,14 +169,18 @@ def test_invalid_parameter_fails_initialization_with_its_name(fmu_dir, model, pa
     fmu.fmu.enterInitializationMode()
     with pytest.raises(FMICallException) as info:
         fmu.fmu.exitInitializationMode()
-    assert info.value.status >= 3                         # fmi2Fatal: pythonfmu 0.7.0 has no fmi2Error
-    # (the instance is not freed: pythonfmu's instance must not be used, not even freed, after fmi2Fatal)
+    # fmi2Error with the C front, which names the parameter; pythonfmu 0.7.0 alone has no fmi2Error: fmi2Fatal
+    assert info.value.status == (4 if front.why_not() else 3)
+    if not front.why_not():
+        assert parameter in fmu.errors()
+        fmu.close()
+    # (pythonfmu's instance must not be used, not even freed, after fmi2Fatal)
 
 
 def test_invalid_parameter_message_reaches_the_master(fmu_dir, tmp_path):
-    from triwheel.orchestration.core.errors import SimulationError
-    from triwheel.orchestration.core.fmu_slave import FmuSlave
-    slave = FmuSlave("Plant", fmu_dir / "Plant.fmu", {"m_p": -1.0})
+    from triwheel.core.errors import SimulationError
+    from triwheel.core.fmi.slave import FmuSlave
+    slave = FmuSlave("Plant", fmu_file(fmu_dir / "Plant.fmu"), {"m_p": -1.0})
     slave.bind([], ["x_r"])
     slave.initialize(0.0)
     with pytest.raises(SimulationError, match=r"Plant: .*m_p = -1.0 must be > 0"):
@@ -186,9 +190,9 @@ def test_invalid_parameter_message_reaches_the_master(fmu_dir, tmp_path):
 
 @pytest.mark.parametrize("value", [math.nan, math.inf])
 def test_non_finite_input_makes_dostep_fail_with_a_message(fmu_dir, value):
-    from triwheel.orchestration.core.errors import SimulationError
-    from triwheel.orchestration.core.fmu_slave import FmuSlave
-    slave = FmuSlave("Plant", fmu_dir / "Plant.fmu", {})
+    from triwheel.core.errors import SimulationError
+    from triwheel.core.fmi.slave import FmuSlave
+    slave = FmuSlave("Plant", fmu_file(fmu_dir / "Plant.fmu"), {})
     slave.bind(["tau1", "tau2"], ["x_r"])
     slave.initialize(0.0)
     slave.set_inputs([value, 0.0])
@@ -224,8 +228,8 @@ def test_state_restores_inputs_and_internal_state(fmu_dir, model, inputs, step):
 
 
 def test_a_fixed_parameter_cannot_change_during_the_run(fmu_dir):
-    from triwheel.orchestration.core.fmu_slave import FmuSlave
-    slave = FmuSlave("Plant", fmu_dir / "Plant.fmu", {})
+    from triwheel.core.fmi.slave import FmuSlave
+    slave = FmuSlave("Plant", fmu_file(fmu_dir / "Plant.fmu"), {})
     slave.bind(["tau1"], ["x_r"])
     slave.initialize(0.0)
     slave.do_step(0.0, 0.001)

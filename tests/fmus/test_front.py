@@ -1,4 +1,5 @@
-"""triwheel's C front in the FMUs (fmus/front): present, on the fast path, and equal to pythonfmu alone."""
+"""triwheel's C front in the FMUs (fmus/front): present, equal to pythonfmu alone, messages as data,
+the FMI state machine, the host's arguments checked."""
 
 import math
 import os
@@ -14,9 +15,9 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
 from triwheel.fmus import front, front_contract
-from triwheel.fmus.build import FMUS, build_digest, build_fmu, up_to_date
+from triwheel.fmus.build import FMUS, build_digest, build_fmu
 from triwheel.fmus.front_contract import HANDOVER_MODULE
-from triwheel.orchestration.core.fmu_calls import NativeCalls, _input_part
+from triwheel.study.fmu_cache import up_to_date
 
 from .fmi_driver import Driven, _collecting_callbacks
 
@@ -108,23 +109,92 @@ def test_a_refused_step_is_fmi2error_with_front_and_discard_without(fmu_dir, pla
     assert statuses == {"front": FMI2_ERROR, "alone": FMI2_DISCARD}
 
 
-def test_a_python_error_on_the_fast_path_is_fatal_with_its_message(fmu_dir, needs_front):
-    from triwheel.orchestration.core.errors import SimulationError
-    from triwheel.orchestration.core.fmu_slave import FmuSlave
-    slave = FmuSlave("Plant", fmu_dir / "Plant.fmu", {})
-    slave.bind(["tau1", "tau2"], ["x_r"])
-    slave.initialize(0.0)
-    slave.do_step(0.0, 1e-3)
-    # the inputs at position 0 point to a value reference the FMU does not have
-    calls = slave._calls
-    calls._some[(0,)] = calls._calls.refs([987654]) if isinstance(calls, NativeCalls) else _input_part([987654])
-    fatal = r"(?s)fmi2SetReal .*Fatal py exception encountered: \[setReal\].*KeyError\(987654\)"
-    with pytest.raises(SimulationError, match=fatal):
-        slave.set_some_inputs((0,), [1.0])
-    assert slave._fatal                                            # fmi2Fatal, as pythonfmu reports a raise
-    with pytest.raises(SimulationError, match="fmi2DoStep is not allowed in the state fatal"):
-        slave.do_step(1e-3, 1e-3)                                  # and the instance stays dead
-    slave.terminate()
+def test_an_unknown_value_reference_or_a_set_output_is_fmi2error_naming_it(fmu_dir, needs_front):
+    fmu = Driven(fmu_dir / "Plant.fmu", "unknown")
+    fmu.errors()
+    with pytest.raises(FMICallException) as info:
+        fmu.fmu.setReal([987654], [1.0])
+    assert info.value.status == FMI2_ERROR                  # pythonfmu alone: fmi2Fatal with KeyError(987654)
+    assert "fmi2SetReal: value reference 987654 is no variable, not a Real variable of this FMU" in fmu.errors()
+    fmu.fmu.reset()
+    fmu.fmu.setupExperiment(startTime=0.0)
+    fmu.fmu.enterInitializationMode()
+    fmu.fmu.exitInitializationMode()
+    with pytest.raises(FMICallException) as info:
+        fmu.set_many(["x_r"], [3.0])
+    assert info.value.status == FMI2_ERROR
+    assert "fmi2SetReal: x_r is an output: only inputs and parameters can be set" in fmu.errors()
+    fmu.fmu.reset()
+    with pytest.raises(FMICallException):
+        fmu.fmu.getInteger([fmu.vars["m_p"].valueReference])
+    assert f"fmi2GetInteger: value reference {fmu.vars['m_p'].valueReference} is m_p, a Real, not an Integer " \
+           "variable of this FMU" in fmu.errors()
+    fmu.close()
+
+
+def test_a_percent_in_a_message_is_data_not_a_format(fmu_dir, needs_front):
+    """FMI 2.0's logger is printf-like: a value with '%s%n' in it, passed as the format, makes the
+    host read and write memory it does not own (SIGSEGV in FMPy's logger proxy)."""
+    fmu = Driven(fmu_dir / "KinematicCompensator.fmu", "percent")
+    fmu.fmu.setDebugLogging(True, [])
+    value = "%s%s%s%s%s%n%d%x%p"
+    with pytest.raises(FMICallException):
+        fmu.set("rule_file", value)          # a fixed parameter during the run: refused, the value quoted
+    assert value in fmu.errors()             # the text itself reached the logger
+    fmu.fmu.reset()
+    fmu.set("waypoints", value)
+    fmu.fmu.setupExperiment(startTime=0.0)
+    fmu.fmu.enterInitializationMode()
+    with pytest.raises(FMICallException):
+        fmu.fmu.exitInitializationMode()     # the component refuses the waypoints, quoting them
+    assert value in fmu.errors()
+    fmu.close()
+
+
+def test_pythonfmus_own_messages_reach_the_host_as_data(fault_fmu_with_front, tmp_path):
+    """The fault FMU logs its ``message`` through pythonfmu's own logger (its log queue), which the
+    front gives pythonfmu in place of the host's."""
+    value = "%s%s%n%s"
+    fmu = Driven(fault_fmu_with_front, "fault", parameters={"message": value, "fail_time": 0.0})
+    fmu.errors()
+    with pytest.raises(FMICallException):
+        fmu.fmu.doStep(0.0, 0.01)
+    assert f"{value} at t = 0.0" in "\n".join(m for _, m in fmu.messages)
+    fmu.close()
+
+
+def test_a_wrong_guid_is_refused_at_instantiate(fmu_dir, needs_front, tmp_path):
+    folder = extract(str(fmu_dir / "Plant.fmu"), str(tmp_path / "plant"))
+    other = read_model_description(str(fmu_dir / "DynamicController.fmu")).guid
+    fmu = FMU2Slave(guid=other, unzipDirectory=folder, modelIdentifier="Plant", instanceName="guid")
+    messages = []
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        fmu.instantiate(callbacks=_collecting_callbacks(messages), loggingOn=True)
+    assert messages and f"fmi2Instantiate was given the GUID {other}" in messages[0][1]
+    fmu.freeLibrary()
+
+
+def test_fmu_states_the_instance_did_not_hand_out_are_fmi2error(fmu_dir, needs_front):
+    import ctypes
+    fmu = Driven(fmu_dir / "Plant.fmu", "states")
+    lib = fmu.fmu.dll
+    by_value = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p)     # (component, a state)
+    set_state, free_state = by_value(("fmi2SetFMUstate", lib)), by_value(("fmi2FreeFMUstate", lib))
+    state = ctypes.c_void_p()
+    assert lib.fmi2GetFMUstate(fmu.fmu.component, ctypes.byref(state)) == 0 and state.value
+    assert set_state(fmu.fmu.component, 0xdeadbeef) == FMI2_ERROR           # pythonfmu alone: SIGSEGV
+    assert "is not an FMU state of this instance" in fmu.errors()
+    fmu.fmu.reset()
+    fmu.fmu.setupExperiment(startTime=0.0)
+    fmu.fmu.enterInitializationMode()
+    fmu.fmu.exitInitializationMode()
+    # the state itself where its address belongs (fmusim 0.0.39 does this): refused, not a crash
+    assert free_state(fmu.fmu.component, state.value) == FMI2_ERROR
+    assert "was given the state itself" in fmu.errors()
+    assert lib.fmi2FreeFMUstate(fmu.fmu.component, ctypes.byref(state)) == 0
+    assert state.value is None                                                    # FMI 2.0: set to NULL
+    assert lib.fmi2FreeFMUstate(fmu.fmu.component, ctypes.byref(state)) == 0      # freeing NULL: nothing
+    fmu.close()
 
 
 def test_after_fmi2reset_the_front_serves_the_new_slave(fmu_dir, needs_front):
@@ -245,16 +315,12 @@ def test_the_c_front_repeats_the_contracts_names():
         assert re.search(rf"^#define {name} {re.escape(value)}$", source, re.M), name
 
 
-def test_the_build_checks_pythonfmus_version_and_private_names(monkeypatch):
+def test_the_build_checks_pythonfmus_version(monkeypatch):
     import pythonfmu
-    from pythonfmu.fmi2slave import Fmi2Slave
     assert front_contract.check() == ""
     monkeypatch.setattr(pythonfmu, "__version__", "0.8.0")
-    assert front_contract.check() == ("the C front reads private names of pythonfmu 0.7.0; this is pythonfmu 0.8.0")
+    assert front_contract.check() == "the C front is written for pythonfmu 0.7.0; this is pythonfmu 0.8.0"
     assert front.why_not() == front_contract.check()    # so the FMU is built without the front, saying why
-    monkeypatch.setattr(pythonfmu, "__version__", front_contract.PYTHONFMU_VERSION)
-    monkeypatch.delattr(Fmi2Slave, "_get_log_queue")
-    assert front_contract.check() == "pythonfmu 0.7.0: pythonfmu.fmi2slave.Fmi2Slave has no _get_log_queue"
 
 
 def test_a_python_host_runs_the_fmu_from_a_folder_named_with_percent_hash_and_umlaut(fmu_dir, needs_front,

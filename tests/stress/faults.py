@@ -33,7 +33,7 @@ from collections import Counter
 from pathlib import Path
 
 SCRIPT = Path(sys.executable).with_name("triwheel")
-CLI = [str(SCRIPT)] if SCRIPT.is_file() else [sys.executable, "-m", "triwheel.orchestration.entry"]
+CLI = [str(SCRIPT)] if SCRIPT.is_file() else [sys.executable, "-m", "triwheel.study.cli.entry"]
 
 
 def _check_interrupted(out: Path, code: int, err: str) -> str:
@@ -121,9 +121,9 @@ def _worker_processes():
 
 
 def sweep_kills(n, fmus, work):
-    from triwheel.orchestration.study.sweep import run_sweep
-    from triwheel.orchestration.study.sweep_spec import read_spec
-    from triwheel.orchestration.study.sweep_table import is_timing, read_csv, read_journal
+    from triwheel.study.sweeps.engine import run_sweep
+    from triwheel.study.sweeps.spec import read_spec
+    from triwheel.study.sweeps.table import is_timing, read_csv, read_journal
     spec = work / "eight.toml"
     spec.write_text('[sweep]\nt_end = 1.0\n[fixed]\n"KinematicCompensator.noise" = true\n'
                     '[axes]\n"KinematicCompensator.seed" = { range = { start = 1, stop = 8 } }\n')

@@ -11,7 +11,7 @@ The calls go through the master's FmuSlave (with the _fmi2call extension where i
 import sys
 from pathlib import Path
 
-from triwheel.orchestration.core.fmu_slave import FmuSlave
+from triwheel.core.fmi.slave import FmuSlave
 
 INPUTS = ["varphi_3", "phi", "u1", "u2"]
 OUTPUTS = ["tau1", "tau2", "theta_hat1", "theta_hat2", "theta_hat3", "theta_hat4", "s1", "s2"]

@@ -1,0 +1,1 @@
+"""``triwheel report``: the Section V study (ablations, Monte-Carlo, robustness) as one HTML page."""

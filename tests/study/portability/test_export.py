@@ -1,0 +1,129 @@
+"""triwheel export: the bundle's SSP and OspSystemStructure.xml say what the engines need, and read back."""
+
+import re
+import zipfile
+from xml.etree import ElementTree as ET
+
+import pytest
+from fmpy.ssp.ssd import read_ssd
+
+from triwheel.study.section_v.scenario import section_v_system
+from triwheel.core.osp import OSP_NS
+from triwheel.core.ssp import NS, read_system
+from triwheel.study.cli.main import main
+from triwheel.study.portability.export import export_bundle
+
+from ..system_packages import require
+from .conftest import run_engine
+
+pytestmark = pytest.mark.fmu
+
+
+def test_ssp_reads_back_as_the_exported_system(soft_bundle):
+    system, connectors = read_system(soft_bundle.ssp)
+    original = soft_bundle.system
+    assert [c.name for c in system.components] == [c.name for c in original.components]
+    # step sizes and parameters are written with repr: the round trip is exact
+    assert [c.step_size for c in system.components] == [0.1, 0.01, 0.001]
+    assert system.base_step == 0.001 and system.stop_time == 45.0
+    assert system.component("DynamicController").parameters == {"K_s2": 5.0}
+    assert system.connections == original.connections
+    for conn in system.connections:     # every connected variable is declared, typed
+        assert connectors[conn.start_component][conn.start_variable] == ("output", "Real")
+        assert connectors[conn.end_component][conn.end_variable] == ("input", "Real")
+    with zipfile.ZipFile(soft_bundle.ssp) as zf:
+        names = set(zf.namelist())
+        ssd = zf.read("SystemStructure.ssd").decode()
+    assert {f"resources/{p.name}" for p in soft_bundle.fmus.values()} <= names
+    # libcosim and Ecos match prefixes literally: all four declared on the root element
+    root_tag = re.search(r"<ssd:SystemStructureDescription[^>]*>", ssd).group(0)
+    for prefix in ("ssd", "ssc", "ssv", "osp"):
+        assert f'xmlns:{prefix}="{NS[prefix]}"' in root_tag
+    assert '<osp:FixedStepAlgorithm baseStepSize="0.001"' in ssd
+    # the parameter is a Real (an int 5 would be written as ssv:Integer, which the FMU rejects)
+    assert re.search(r'<ssv:ParameterSet version="1.0" name="parameters">\s*<ssv:Parameters>\s*'
+                     r'<ssv:Parameter name="K_s2">\s*<ssv:Real value="5.0"', ssd)
+
+
+def test_osp_system_structure_has_the_same_system(soft_bundle):
+    root = ET.parse(soft_bundle.osp).getroot()
+    ns = {"o": OSP_NS}
+    assert root.tag == f"{{{OSP_NS}}}OspSystemStructure" and root.get("version") == "0.1"
+    assert float(root.find("o:BaseStepSize", ns).text) == 0.001
+    sims = {s.get("name"): s for s in root.findall("o:Simulators/o:Simulator", ns)}
+    assert {n: float(s.get("stepSize")) for n, s in sims.items()} == {
+        "KinematicCompensator": 0.1, "DynamicController": 0.01, "Plant": 0.001}
+    for name, sim in sims.items():
+        assert (soft_bundle.out_dir / sim.get("source")).is_file()
+    init = sims["DynamicController"].find("o:InitialValues/o:InitialValue", ns)
+    assert init.get("variable") == "K_s2" and init.find("o:Real", ns).get("value") == "5.0"
+    pairs = [tuple((v.get("simulator"), v.get("name"), v.get("causality")) for v in vc.findall("o:Variable", ns))
+             for vc in root.findall("o:Connections/o:VariableConnection", ns)]
+    expected = [((c.start_component, c.start_variable, "output"), (c.end_component, c.end_variable, "input"))
+                for c in soft_bundle.system.connections]
+    assert pairs == expected
+    readme = soft_bundle.readme.read_text()
+    for needle in ("libcosim", "Ecos", "simulate_fmu", "output_interval", "LD_PRELOAD", soft_bundle.ssp.name):
+        assert needle in readme
+    assert "$" not in readme.replace("$(", "")      # every template placeholder was filled
+
+
+def test_export_command(fmu_dir, tmp_path, capsys):
+    out = tmp_path / "bundle"
+    assert main(["export", "--out", str(out), "--fmu-dir", str(fmu_dir), "--set", "DynamicController.K_s2=5"]) == 0
+    system, _ = read_system(out / "SectionV.ssp")
+    assert system.component("DynamicController").parameters == {"K_s2": 5.0}
+    assert sorted(p.name for p in (out / "fmus").iterdir()) == ["DynamicController.fmu", "KinematicCompensator.fmu",
+                                                              "Plant.fmu", "build-stamp.json"]
+    assert main(["export", "--out", str(out), "--fmu-dir", str(fmu_dir), "--set", "DynamicController.K_s9=5"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    # one line, no traceback (lines before it can only be "triwheel: built ..." if the sources changed)
+    assert err[-1].startswith("triwheel: error: --set 'DynamicController.K_s9=5': DynamicController has no parameter 'K_s9'")
+    assert not any("Traceback" in line for line in err)
+
+
+def test_export_rejects_an_unknown_parameter_binding(fmu_dir, tmp_path):
+    from triwheel.core.errors import BadSystemError
+    system = section_v_system().with_parameters({"Plant": {"no_such": 1.0}})
+    with pytest.raises(BadSystemError, match="Plant: its FMU has no parameter 'no_such'"):
+        export_bundle(system, tmp_path, fmu_dir)
+
+
+def test_the_ssd_declares_units_and_validates_against_the_ssp_schema(fmu_dir, tmp_path):
+    bundle = export_bundle(section_v_system(), tmp_path, fmu_dir)
+    ssd = read_ssd(str(bundle.ssp), validate=True)           # fmpy checks it against the SSP 1.0 XSD
+    units = {u.name: u for u in ssd.units}
+    assert units["N.m"].kg == 1 and units["N.m"].m == 2 and units["N.m"].s == -2
+    with zipfile.ZipFile(bundle.ssp) as zf:
+        text = zf.read("SystemStructure.ssd").decode()
+    assert re.search(r'<ssd:Connector name="tau1" kind="output">\s*<ssc:Real unit="N.m"', text)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("engine", ["libcosim", "ecos"])
+def test_parameters_in_ssv_files_act_as_the_inline_ones(fmu_dir, tmp_path, engine):
+    if engine == "ecos":
+        require("libtbb12")
+    system = section_v_system().with_parameters({"DynamicController": {"K_s2": 5.0}})
+    csv = {}
+    for files in (False, True):
+        bundle = export_bundle(system, tmp_path / f"files-{files}", fmu_dir, parameter_files=files)
+        proc, summary = run_engine(bundle, engine, tmp_path / f"run-{files}", "--t-end", "1")
+        assert proc.returncode == 0 and summary["status"] == "ok", proc.stderr[-1000:]
+        csv[files] = (tmp_path / f"run-{files}" / "results.csv").read_bytes()
+    with zipfile.ZipFile(bundle.ssp) as zf:
+        assert "resources/DynamicController.ssv" in zf.namelist()
+    assert csv[True] == csv[False]
+    # and the binding acts: with the paper's K_s2 the same second differs
+    paper = export_bundle(section_v_system(), tmp_path / "paper", fmu_dir)
+    run_engine(paper, engine, tmp_path / "run-paper", "--t-end", "1")
+    assert (tmp_path / "run-paper" / "results.csv").read_bytes() != csv[True]
+
+
+def test_the_bundle_readme_holds_no_path_of_the_exporting_machine(fmu_dir, tmp_path):
+    import sys
+    bundle = export_bundle(section_v_system(), tmp_path / "bundle", fmu_dir)
+    text = bundle.readme.read_text()
+    for local in (str(tmp_path), sys.prefix, sys.executable, str(fmu_dir)):
+        assert local not in text
+    assert "python3 host_env.py" in text and (bundle.out_dir / "host_env.py").is_file()
