@@ -56,7 +56,7 @@ def check_archive(path, label, limit: int, what: str, crc: bool = True) -> None:
     if size > limit:
         raise BadSystemError(f"{label}: the {what} is {size} bytes, more than the limit of {limit} bytes")
     if not zipfile.is_zipfile(path):
-        raise BadSystemError(f"{label}: not a zip archive (an {what} is one)")
+        raise BadSystemError(f"{label}: not an {what} (not a zip archive)")
     try:
         with zipfile.ZipFile(path) as zf:
             check_entries(label, zf.infolist(), limit, what)

@@ -27,7 +27,11 @@ _RECEIVED: list = []            # the signals received and not yet reported (for
 
 
 class Terminated(KeyboardInterrupt):
-    """The process received SIGTERM or SIGHUP."""
+    """The process received SIGTERM or SIGHUP (``signum``)."""
+
+    def __init__(self, signum=signal.SIGTERM):
+        super().__init__()
+        self.signum = signum
 
 
 def _handler(signum, frame):
@@ -38,7 +42,12 @@ def _handler(signum, frame):
 
 def exception_of(signum) -> KeyboardInterrupt:
     """The exception a signal is raised as."""
-    return KeyboardInterrupt() if signum == signal.SIGINT else Terminated()
+    return KeyboardInterrupt() if signum == signal.SIGINT else Terminated(signum)
+
+
+def signal_of(exc: KeyboardInterrupt) -> int:
+    """The signal an interruption stands for (SIGINT for a plain KeyboardInterrupt)."""
+    return getattr(exc, "signum", signal.SIGINT)
 
 
 def _unraisable(hook):
@@ -67,6 +76,16 @@ class Checkpoint:
 
     def observe(self, k, t, values) -> None:
         check()
+
+
+@contextmanager
+def importing():
+    """Imports a signal must not cut in half (a half-imported library fails in its finalizers at
+    exit): a signal is held while they run and raised after them."""
+    from ..core.slave import CRITICAL
+    with CRITICAL:
+        yield
+    check()
 
 
 def received():

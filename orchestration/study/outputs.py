@@ -89,7 +89,7 @@ def results_folder(out, what: str = "run", overwrite: bool = False, keep=None, i
     except OSError as exc:
         raise BadUsageError(f"--out {out}: cannot be written: {exc.strerror or exc}") from None
     if not taken:
-        raise BadUsageError(f"--out {out}: in use by another {what} (process {lock.holder() or '?'}); "
+        raise BadUsageError(f"--out {out}: is in use by another {what} (process {lock.holder() or '?'}); "
                             "wait for it or choose another folder")
     try:
         entries = [e for e in os.listdir(out) if e != LOCK_NAME]

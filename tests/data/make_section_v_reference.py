@@ -21,7 +21,7 @@ from triwheel.study.section_v.scenario import section_v_system  # noqa: E402
 
 def main():
     with tempfile.TemporaryDirectory() as tmp:
-        result = run_system(section_v_system(), tmp, in_process=True, progress=False, figures=False,
+        result = run_system(section_v_system(), tmp, in_process=True, figures=False,
                             record_interval=0.1)
         if result.exit_code != 0:
             raise SystemExit(f"the clean run failed: {result.summary.get('error')}")

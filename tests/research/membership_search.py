@@ -191,14 +191,14 @@ def run_one(rule_file, seed, work_dir) -> dict:
     if seed is not None:
         params.update(noise=True, seed=seed)
     system = section_v_system().with_parameters({"KinematicCompensator": params})
-    result = run_system(system, work_dir, in_process=True, progress=False, figures=False,
+    result = run_system(system, work_dir, in_process=True, figures=False,
                         results_csv=True, record_interval=TRACE_INTERVAL)
     s = result.summary
     if s.get("status") != "ok":
         raise RuntimeError(f"{rule_file}, seed {seed}: run {s.get('status')}: {s.get('error')}")
     _, theta = _trace(Path(work_dir) / "results.csv", WRONG_WAY_WINDOW_S)
     min_theta = float(np.degrees(theta.min()))
-    rms = s["position_error_rms_m"]
+    rms = s["position_error_rms_second_half_m"]
     return {"seed": seed, "rms_m": rms, "final_m": s["position_error_final_m"],
             "settle_s": s["settle_time_s"], "min_theta_start_deg": min_theta,
             "wrong_way": bool(min_theta < -WRONG_WAY_TURN_DEG or rms > WRONG_WAY_RMS_M)}

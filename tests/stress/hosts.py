@@ -36,7 +36,7 @@ def main() -> int:
     fmus = args.fmu_dir
     if fmus is None:
         fmus = work / "fmus"
-        subprocess.run([sys.executable, "-m", "triwheel.study.cli.main", "build", "--out", str(fmus)],
+        subprocess.run([sys.executable, "-m", "triwheel", "build", "--out", str(fmus)],
                        check=True, capture_output=True)
     exe = generic_host.compile_host(work / "fmi_host")
     parts = {m: generic_host.fmu_arguments(fmus / f"{m}.fmu", generic_host.extract(fmus / f"{m}.fmu", work / m))

@@ -80,7 +80,7 @@ def main() -> int:
     drop_finalize = args.unpatched or args.without == "finalize"
     work = Path(tempfile.mkdtemp(prefix="triwheel-stress-"))
     fmus = work / "fmus"
-    subprocess.run([sys.executable, "-m", "triwheel.study.cli.main", "build", "--out", str(fmus)],
+    subprocess.run([sys.executable, "-m", "triwheel", "build", "--out", str(fmus)],
                    check=True, capture_output=True)
     if drop_namespace:
         unpatch(fmus, work / "unpatched")
@@ -88,7 +88,7 @@ def main() -> int:
     env = dict(os.environ)
     runs, loads = Counter(), Counter()
     for i in range(args.runs):
-        proc = subprocess.run([sys.executable, "-m", "triwheel.study.cli.main", "run", "--t-end", "0.5",
+        proc = subprocess.run([sys.executable, "-m", "triwheel", "run", "--t-end", "0.5",
                                "--fmu-dir", str(fmus), "--out", str(work / f"run{i}"), "--no-progress"],
                               capture_output=True, env=env)
         runs[outcome(proc)] += 1

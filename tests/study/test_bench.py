@@ -68,10 +68,10 @@ def test_a_failed_run_exits_1_and_keeps_what_was_measured(fmu_dir, tmp_path, mon
 
 def test_a_run_refused_before_it_starts_is_a_failed_measurement_exit_1(fmu_dir, tmp_path, monkeypatch, capsys):
     from triwheel.core.errors import BadSystemError
-    from triwheel.study import bench
+    from triwheel.study.section_v import run as run_module
 
     def refused(*args, **kwargs):              # e.g. an FMU that cannot be loaded on this machine
         raise BadSystemError("component Plant: Plant.fmu cannot be loaded: injected")
-    monkeypatch.setattr(bench, "run_system", refused)
+    monkeypatch.setattr(run_module, "run_system", refused)
     assert main(["bench", "--quick", "--fmu-dir", str(fmu_dir)]) == 1
     assert "sampled in-process run failed: component Plant: Plant.fmu cannot be loaded" in capsys.readouterr().err

@@ -34,7 +34,7 @@ def test_seed_without_noise_is_warned_about(tmp_path, capsys):
     (["--set", "Plant.m_p=nan"], "'nan' is not finite"),
     (["--set", "Plant.m_p"], "expected component.parameter=value"),
     (["--set", "Plant.m_p=-5"], "m_p = -5.0 must be > 0"),
-    (["--set", "DynamicController.Gamma2=0"], r"Gamma\[2\] = 0.0 must be > 0"),
+    (["--set", "DynamicController.Gamma2=0"], r"component DynamicController: parameter Gamma2 = 0.0 must be > 0"),
     (["--set", "KinematicCompensator.rule_file=/nonexistent.toml"], "cannot read the rule file"),
     (["--seed", "-1"], r"--seed -1: must be in \[0, 2147483647\]"),
     (["--coupling", "magic"], "invalid choice"),
@@ -51,4 +51,4 @@ def test_unwritable_output_directory(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("")
     code = main(["run", "--in-process", "--t-end", "1", "--out", str(blocker / "sub"), "--no-progress"])
-    assert code == 2 and "cannot be written" in capsys.readouterr().err
+    assert code == 2 and "cannot be created: Not a directory" in capsys.readouterr().err

@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 
 from triwheel.study.section_v.run import run_system
-from triwheel.core import Component, Connection, System, fmu_slave
+from triwheel.core import Component, Connection, System
+from triwheel.core.fmi import slave as fmu_slave
 from triwheel.study.cli.main import main
 from triwheel.core.ssp import write_ssd
 
@@ -25,7 +26,7 @@ def _two_faults(tmp_path, fault_fmu, **params):
 
 
 def test_fmu_error_status_stops_the_run_and_keeps_the_rows(tmp_path, fault_fmu):
-    result = run_system(_two_faults(tmp_path, fault_fmu, fail_time=1.5), tmp_path / "r", progress=False)
+    result = run_system(_two_faults(tmp_path, fault_fmu, fail_time=1.5), tmp_path / "r")
     s = result.summary
     assert result.exit_code == 1 and s["status"] == "failed"
     assert s["error"] == "A: fmi2DoStep failed at t = 1.5 s: injected fault at t = 1.5"
@@ -36,7 +37,7 @@ def test_fmu_error_status_stops_the_run_and_keeps_the_rows(tmp_path, fault_fmu):
 
 
 def test_divergence_is_caught_where_it_appears(tmp_path, fault_fmu):
-    result = run_system(_two_faults(tmp_path, fault_fmu, nan_time=0.5), tmp_path / "r", progress=False)
+    result = run_system(_two_faults(tmp_path, fault_fmu, nan_time=0.5), tmp_path / "r")
     assert result.exit_code == 1
     assert result.summary["error"] == "A: get outputs failed at t = 0.5 s: output y = nan is not finite"
     text = (tmp_path / "r" / "results.csv").read_text()
@@ -55,7 +56,7 @@ def test_a_signal_during_an_fmu_call_is_held_until_the_call_returns(tmp_path, fa
         real_free(self)
     monkeypatch.setattr(fmu_slave.FmuSlave, "_free", counting_free)
     with pytest.raises(KeyboardInterrupt):
-        run_system(_two_faults(tmp_path, fault_fmu, signal_time=1.0), tmp_path / "r", progress=False)
+        run_system(_two_faults(tmp_path, fault_fmu, signal_time=1.0), tmp_path / "r")
     summary = json.loads((tmp_path / "r" / "summary.json").read_text())
     assert summary["status"] == "interrupted" and summary["error"] == "interrupted (SIGINT)"
     assert sorted(freed) == ["A", "B"]                          # neither was left fatal
@@ -80,8 +81,8 @@ FMI1 = ('<?xml version="1.0"?><fmiModelDescription fmiVersion="1.0" modelName="M
 
 @pytest.mark.parametrize("kind,message", [
     ("not-a-zip", "not an FMU (not a zip archive)"),
-    ("escaping", "escapes the FMU folder; refusing to extract"),
-    ("absolute", "escapes the FMU folder; refusing to extract"),
+    ("escaping", "escapes the FMU; refusing to extract"),
+    ("absolute", "escapes the FMU; refusing to extract"),
     ("me-only", "not a co-simulation FMU (model exchange only)"),
     ("fmi1", "FMI version 1.0 is not supported (expected 2.0)"),
 ])
@@ -128,7 +129,7 @@ def test_malformed_rule_file_exits_2(fmu_dir, tmp_path, capsys):
 
 def test_sigint_flushes_results_and_exits_130(tmp_path):
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "triwheel.study.cli.main", "run", "--in-process",
+    proc = subprocess.Popen([sys.executable, "-m", "triwheel", "run", "--in-process",
                              "--t-end", "900", "--out", str(out), "--no-progress"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline = time.time() + 120
@@ -146,13 +147,15 @@ def test_sigint_flushes_results_and_exits_130(tmp_path):
 
 def test_repeated_instantiation_keeps_memory_bounded(fmu_dir):
     from triwheel.core.fmi.slave import FmuSlave
+    from triwheel.study.section_v.run import fmu_library
+    library = fmu_library()
 
     def rss_kb():
         return int(next(line for line in open("/proc/self/status") if line.startswith("VmRSS")).split()[1])
 
     def cycle():
         for model in ("Plant", "DynamicController", "KinematicCompensator"):
-            s = FmuSlave(model, fmu_dir / f"{model}.fmu", {})
+            s = FmuSlave(model, library.load(fmu_dir / f"{model}.fmu"), {})
             s.bind([], list(s.output_names))
             s.initialize(0.0)
             s.get_outputs()

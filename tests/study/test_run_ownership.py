@@ -2,7 +2,6 @@
 summary.json says "running" then how the run ended (SIGTERM, an interrupt inside a component,
 a full disk); Ctrl-C in start-up prints no traceback; temporary folders go with the process."""
 
-import importlib
 import json
 import os
 import signal
@@ -15,16 +14,22 @@ import pytest
 
 from triwheel.study.section_v.run import run_system
 from triwheel.study.section_v.scenario import section_v_system
+from triwheel.core import files
 from triwheel.core.errors import SimulationError
-from triwheel.orchestration.study import interrupts, run as run_module
+from triwheel.core.slave import CRITICAL
+from triwheel.study import interrupts
 from triwheel.study.cli.main import main
-from triwheel.orchestration.study import results_folder
 from triwheel.study.errors import BadUsageError
-from triwheel.study.outputs import LOCK_NAME, owned
+from triwheel.study.outputs import LOCK_NAME, results_folder
+from triwheel.study.section_v import run as run_module
+
+
+def owned(out):
+    return results_folder(out, overwrite=True)
 
 #: The console script (as a user starts it); ``python -m`` adds runpy's own handling of Ctrl-C.
 _SCRIPT = Path(sys.executable).with_name("triwheel")
-CLI = [str(_SCRIPT)] if _SCRIPT.is_file() else [sys.executable, "-m", "triwheel.study.cli.entry"]
+CLI = [str(_SCRIPT)] if _SCRIPT.is_file() else [sys.executable, "-m", "triwheel"]
 
 
 def test_a_second_run_into_a_busy_folder_is_refused(tmp_path, capsys):
@@ -58,7 +63,7 @@ def test_a_lock_file_removed_as_it_was_opened_is_not_trusted(tmp_path, monkeypat
             os.unlink(path)                              # the previous owner's release
         opened.append(fh)
         return fh
-    monkeypatch.setattr(results_folder, "open", open_then_owner_ends, raising=False)
+    monkeypatch.setattr(files, "open", open_then_owner_ends, raising=False)
     with owned(out):
         monkeypatch.undo()
         assert len(opened) == 2 and opened[0].closed and not opened[1].closed
@@ -75,7 +80,8 @@ def test_an_input_error_leaves_earlier_results_alone(tmp_path, capsys):
     for name, text in earlier.items():
         (out / name).write_text(text)
     for argv in (["--record-interval", "0.0015"], ["--set", "Plant.m=-1"], ["--t-end", "1e12"]):
-        code = main(["run", "--in-process", "--t-end", "0.1", "--no-progress", "--out", str(out)] + argv)
+        code = main(["run", "--in-process", "--t-end", "0.1", "--no-progress", "--out", str(out), "--overwrite"]
+                    + argv)
         assert code == 2, argv
     err = capsys.readouterr().err
     assert "limited to 86400 s of simulated time" in err
@@ -90,7 +96,7 @@ def test_summary_says_running_while_the_run_runs(tmp_path, monkeypatch):
         seen.append(json.loads((tmp_path / "summary.json").read_text())["status"])
         return real_run(self, *args, **kwargs)
     monkeypatch.setattr(run_module.Execution, "run", spy)
-    result = run_system(section_v_system(), tmp_path, t_end=0.2, in_process=True, progress=False, figures=False)
+    result = run_system(section_v_system(), tmp_path, t_end=0.2, in_process=True, figures=False)
     assert seen == ["running"] and result.summary["status"] == "ok"
     assert json.loads((tmp_path / "summary.json").read_text())["status"] == "ok"
 
@@ -105,7 +111,7 @@ def test_an_interrupt_inside_a_component_is_an_interruption(tmp_path, monkeypatc
         raise SimulationError("Plant", "fmi2DoStep", 0.1, "KeyboardInterrupt()")
     monkeypatch.setattr(run_module.Execution, "run", interrupted_inside)
     with pytest.raises(KeyboardInterrupt):
-        run_system(section_v_system(), tmp_path, t_end=0.2, in_process=True, progress=False)
+        run_system(section_v_system(), tmp_path, t_end=0.2, in_process=True)
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["status"] == "interrupted" and summary["error"] == "interrupted (SIGINT)"
     monkeypatch.setattr(run_module.Execution, "run", real_run)
@@ -117,9 +123,9 @@ def test_a_signal_held_before_the_run_began_stops_it_before_it_touches_the_folde
     interrupts.forget()
     interrupts._RECEIVED.append(signal.SIGTERM)         # what the handler does during an FMU call
     with pytest.raises(interrupts.Terminated):
-        run_system(section_v_system(), tmp_path / "r", t_end=0.2, in_process=True, progress=False)
+        run_system(section_v_system(), tmp_path / "r", t_end=0.2, in_process=True)
     assert not (tmp_path / "r" / "summary.json").exists()
-    result = run_system(section_v_system(), tmp_path / "r", t_end=0.2, in_process=True, progress=False,
+    result = run_system(section_v_system(), tmp_path / "r", t_end=0.2, in_process=True,
                         figures=False)
     assert result.exit_code == 0                        # raised once: the next run is not interrupted
 
@@ -142,13 +148,19 @@ def test_a_signal_in_a_finalizer_is_held_not_dropped(monkeypatch):
     assert interrupts.received() is None              # reported by the exception: forgotten
 
 
-@pytest.mark.parametrize("module", interrupts.HELD_IN)
-def test_a_signal_is_held_in_fmu_calls_and_recorders(module):
-    """Each module named exists, and a frame of its code (or called from it) holds the signal."""
-    namespace = dict(vars(importlib.import_module(module)))          # its __name__, not its objects
-    exec("import sys\ndef here():\n    return sys._getframe()\n", namespace)
-    assert interrupts._held_here(namespace["here"]())
-    assert not interrupts._held_here(sys._getframe())
+def test_a_signal_inside_the_critical_section_is_held_until_the_next_check():
+    """The core runs calls into slaves (and the execution's loop) in its critical section."""
+    interrupts.forget()
+    with pytest.raises(KeyboardInterrupt):
+        with interrupts.handled():
+            with CRITICAL:
+                os.kill(os.getpid(), signal.SIGINT)
+                for _ in range(10000):                # the handler runs in here, and only records it
+                    pass
+                held = interrupts.received()
+            assert held == signal.SIGINT
+            interrupts.check()                        # ... raised here
+    assert interrupts.received() is None
 
 
 def test_a_failed_summary_write_is_exit_1_with_a_message(tmp_path, monkeypatch, capsys):
@@ -159,9 +171,9 @@ def test_a_failed_summary_write_is_exit_1_with_a_message(tmp_path, monkeypatch, 
             raise OSError(28, "No space left on device")
         real_write(path, data, sort_keys)
     monkeypatch.setattr(run_module, "write_json", full_disk)
-    result = run_system(section_v_system(), tmp_path, t_end=0.2, in_process=True, progress=False, figures=False)
-    assert result.exit_code == 1
-    assert "cannot write the summary: No space left on device" in capsys.readouterr().err
+    result = run_system(section_v_system(), tmp_path, t_end=0.2, in_process=True, figures=False)
+    assert result.exit_code == 1 and result.summary["status"] == "failed"
+    assert "summary.json: cannot write the summary: No space left on device" in result.summary["error"]
 
 
 def _wait_running(out, proc, timeout=120):
@@ -210,7 +222,7 @@ def test_a_signal_during_start_up_prints_no_traceback(tmp_path, delay, signum):
 
 def test_a_signal_after_the_command_returned_leaves_its_exit_code():
     """The exit (temporary folders removed, libraries unloaded) runs with SIGINT and SIGTERM
-    blocked: a signal then neither cuts the clean-up short nor changes the exit code."""
+    ignored: a signal then neither cuts the clean-up short nor changes the exit code."""
     code = ("import os, signal, sys\n"
             "from triwheel.study.cli.entry import main\n"
             "code = main(['--help'])\n"

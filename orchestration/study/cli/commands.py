@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from ...core.values import INTEGER_MAX, parse_assignments
+from .. import interrupts
 from ..errors import BadUsageError
 from ..outputs import default_folder, results_folder
 from ..progress import Progress
@@ -72,7 +73,8 @@ def _prepared(args, in_process: bool):
 # -- run -------------------------------------------------------------------------------------
 
 def run(args) -> int:
-    from ..section_v.run import check_run, run_system
+    with interrupts.importing():
+        from ..section_v.run import check_run, run_system
     if args.seed is not None and not 0 <= args.seed <= INTEGER_MAX:     # before any FMU is built or loaded
         raise BadUsageError(f"--seed {args.seed}: must be in [0, {INTEGER_MAX}] (an FMI Integer)")
     progress = _progress(args)
@@ -118,14 +120,16 @@ def print_summary(result) -> None:
 # -- build, info, validate ------------------------------------------------------------------------
 
 def build(args) -> int:
-    from ..fmu_cache import ensure_built
+    with interrupts.importing():
+        from ..fmu_cache import ensure_built
     folder = ensure_built(args.out, log=lambda text: _note(args, text))
     print(f"FMUs in {folder}")
     return 0
 
 
 def info(args) -> int:
-    from ..section_v.run import fmu_library
+    with interrupts.importing():
+        from ..section_v.run import fmu_library
     target = Path(args.target) if args.target else None
     if target is not None and target.suffix.lower() == ".fmu":
         _print_fmu(fmu_library().load(target))
@@ -163,8 +167,9 @@ def _print_fmu(fmu) -> None:
 
 
 def validate(args) -> int:
-    from ...core.fmi import load_fmus, validate_system
-    from ..section_v.run import check_options, fmu_library, with_fmus
+    with interrupts.importing():
+        from ...core.fmi import load_fmus, validate_system
+        from ..section_v.run import check_options, fmu_library, with_fmus
     target = Path(args.target) if args.target else None
     library = fmu_library()
     if target is not None and target.suffix.lower() == ".fmu":
@@ -189,8 +194,9 @@ def validate(args) -> int:
 # -- export, compare, host-env --------------------------------------------------------------------
 
 def export(args) -> int:
-    from ..portability.export import export_bundle
-    from ..section_v.run import check_run
+    with interrupts.importing():
+        from ..portability.export import export_bundle
+        from ..section_v.run import check_run
     system, library = _prepared(args, in_process=False)
     check_run(system, library=library)          # what run refuses is not exported either
     _, connectors = load(_system_path(args))
@@ -208,10 +214,13 @@ def export(args) -> int:
 
 
 def compare(args) -> int:
-    from ..portability.compare import compare as compare_engines
-    from ..portability.compare import table
-    from ..section_v.run import check_run
-    from .main import ENGINES
+    with interrupts.importing():
+        import matplotlib.pyplot  # noqa: F401 - the figure's, imported now (a signal cannot cut it in half)
+
+        from ..portability.compare import compare as compare_engines
+        from ..portability.compare import table
+        from ..section_v.run import check_run
+        from .main import ENGINES
     engines = [e.strip() for e in args.engines.split(",") if e.strip()]
     unknown = [e for e in engines if e not in ENGINES]
     if unknown or not engines:
@@ -237,8 +246,9 @@ def host_env(args) -> int:
 # -- sweep, report, bench -------------------------------------------------------------------------
 
 def sweep(args) -> int:
-    from ..sweeps.cluster import check_worker_options
-    from ..sweeps.spec import read_spec
+    with interrupts.importing():
+        from ..sweeps.cluster import check_worker_options
+        from ..sweeps.spec import read_spec
     check_worker_options(args.workers, args.worker_timeout)
     spec = read_spec(args.spec)
     if args.resume and args.out is None:
@@ -246,8 +256,12 @@ def sweep(args) -> int:
     if args.dry_run:
         print(_plan_text(spec))
         return 0
-    from ..sweeps.engine import run_sweep
-    from ..sweeps.plots import summary_text
+    with interrupts.importing():
+        import dask.distributed  # noqa: F401 - imported now: a signal cannot cut it in half
+        import matplotlib.pyplot  # noqa: F401
+
+        from ..sweeps.engine import run_sweep
+        from ..sweeps.plots import summary_text
     out = args.out if args.out is not None else default_folder("sweep", spec.name)
     _note(args, f"sweep {spec.name}: {len(spec.points)} runs of {spec.t_end:g} s, axes "
                 f"{', '.join(spec.axis_names)}; results in {out}")
@@ -272,9 +286,10 @@ def _plan_text(spec) -> str:
 
 
 def report(args) -> int:
-    from ..report.make import check_seeds, make_report
-    from ..report.plan import make_plan
-    from ..sweeps.cluster import check_worker_options
+    with interrupts.importing():
+        from ..report.make import check_seeds, make_report
+        from ..report.plan import make_plan
+        from ..sweeps.cluster import check_worker_options
     check_seeds(args.seeds)
     check_worker_options(args.workers, args.worker_timeout)
     if args.dry_run:
@@ -288,6 +303,9 @@ def report(args) -> int:
         print(f"report: {len(plan)} runs of {t_end:g} s simulated ("
               + ", ".join(f"{n} {g}" for g, n in groups.items()) + ")\n" + estimate_text(len(plan), t_end))
         return 0
+    with interrupts.importing():
+        import dask.distributed  # noqa: F401 - imported now: a signal cannot cut it in half
+        import matplotlib.pyplot  # noqa: F401
     out = args.out if args.out is not None else default_folder("report")
     numbers = make_report(out, seeds=args.seeds, scheduler=args.scheduler, workers=args.workers, t_end=args.t_end,
                           fmu_dir=args.fmu_dir, progress=not (args.quiet or args.no_progress), verbose=args.verbose,
@@ -301,8 +319,9 @@ def report(args) -> int:
 
 
 def bench(args) -> int:
-    import tempfile
-    import time
+    with interrupts.importing():
+        import tempfile
+        import time
 
     from .. import bench as measure
     from ..fmu_cache import ensure_built

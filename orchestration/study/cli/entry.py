@@ -33,8 +33,8 @@ def main(argv=None) -> int:
         if _held:
             return interrupted(_held[0])
         return cli_main(argv)
-    except KeyboardInterrupt:             # between install and the command line's own handling
-        return interrupted(interrupts.received() or signal.SIGINT)
+    except KeyboardInterrupt as exc:      # between install and the command line's own handling
+        return interrupted(interrupts.received() or interrupts.signal_of(exc))
     finally:
         _set_all(signal.SIG_IGN)
 

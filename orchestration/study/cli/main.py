@@ -209,8 +209,8 @@ def main(argv=None) -> int:
             raise
         # an error caused by the interrupt (it landed inside an FMU's code): the interruption
         return interrupted(interrupts.received())
-    except KeyboardInterrupt:               # in the clean-up after an error
-        return interrupted(interrupts.received() or signal.SIGINT)
+    except KeyboardInterrupt as exc:        # in the clean-up after an error
+        return interrupted(interrupts.received() or interrupts.signal_of(exc))
 
 
 def _error(exc) -> str:
@@ -229,8 +229,8 @@ def _main(argv) -> int:
         return code
     except BrokenPipeError:     # output piped into e.g. head
         return EXIT_OK
-    except KeyboardInterrupt:
-        return interrupted(interrupts.received() or signal.SIGINT)
+    except KeyboardInterrupt as exc:
+        return interrupted(interrupts.received() or interrupts.signal_of(exc))
     except (TriwheelError, CosimError) as exc:
         if interrupts.received() is not None:
             return interrupted(interrupts.received())

@@ -36,7 +36,9 @@ def check_parameters(system) -> None:
                     warnings.simplefilter("ignore", RuntimeWarning)
                     check(c.kind, dict(c.parameters))
             except TriwheelError as exc:
-                raise BadSystemError(f"{system.origin}: component {c.name}: {exc}") from None
+                text = str(exc)                         # the component's own message names its kind
+                text = text[len(c.kind) + 2:] if text.startswith(f"{c.kind}: ") else text
+                raise BadSystemError(f"{system.origin}: component {c.name}: {text}") from None
             except (ArithmeticError, ValueError) as exc:    # a value the component did not check (numpy)
                 raise BadSystemError(f"{system.origin}: component {c.name}: its parameters cannot be used "
                                      f"({type(exc).__name__}: {exc})") from None

@@ -259,6 +259,7 @@ def _run_checked(system, out_dir, checked, coupling, progress, coalesce, figures
     try:
         try:
             if out_dir is not None:
+                out_dir.mkdir(parents=True, exist_ok=True)
                 for name in RESULT_FILES:
                     (out_dir / name).unlink(missing_ok=True)
                 write_json(summary_file, {"status": "running", "t_end_s": t_end, "coupling": coupling,

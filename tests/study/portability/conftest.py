@@ -4,11 +4,11 @@ import json
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
-from triwheel.study.section_v.scenario import section_v_system
+from triwheel.core.recorder import read_results
 from triwheel.study.portability.export import export_bundle
+from triwheel.study.section_v.scenario import section_v_system, with_built_fmus
 
 #: The steering gain with which the jacobi loop (libcosim's algorithm) tracks (docs/coupling.md).
 SOFT_STEERING = {"DynamicController": {"K_s2": 5.0}}
@@ -18,10 +18,8 @@ T_COMPARE = 10.0
 
 def load_csv(path) -> dict:
     """results.csv as {column: array}."""
-    with open(path) as f:
-        header = f.readline().strip().split(",")
-    table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    return {name: table[:, j] for j, name in enumerate(header)}
+    table = read_results(path)
+    return {name: table[name] for name in table.dtype.names}
 
 
 def run_engine(bundle, engine, out, *args, timeout=600):
@@ -37,5 +35,5 @@ def run_engine(bundle, engine, out, *args, timeout=600):
 def soft_bundle(fmu_dir, tmp_path_factory):
     """Section V with K_s2 = 5 as an inline parameter binding, exported as a portable bundle in
     which each FMU communicates at its own rate."""
-    return export_bundle(section_v_system().with_parameters(SOFT_STEERING),
-                         tmp_path_factory.mktemp("bundle"), fmu_dir, exact_rates=True)
+    return export_bundle(with_built_fmus(section_v_system(), fmu_dir).with_parameters(SOFT_STEERING),
+                         tmp_path_factory.mktemp("bundle"), exact_rates=True)

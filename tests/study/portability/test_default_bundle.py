@@ -11,13 +11,13 @@ marked slow (CI runs them).
 import pytest
 
 from triwheel.components.configure import BUILDERS
-from triwheel.study.section_v.scenario import section_v_system
 from triwheel.core.ssp import read_system
-from triwheel.study.portability.compare import load_csv, score
+from triwheel.study.portability.compare import score
 from triwheel.study.portability.export import export_bundle
+from triwheel.study.section_v.scenario import section_v_system, with_built_fmus
 
-from ..system_packages import require
-from .conftest import run_engine
+from ...system_packages import require
+from .conftest import load_csv, run_engine
 
 pytestmark = [pytest.mark.fmu, pytest.mark.slow]
 #: The bound on the final and the second-half RMS position error [m] that each engine must meet.
@@ -27,7 +27,7 @@ T_END = 45.0
 
 @pytest.fixture(scope="module")
 def default_bundle(fmu_dir, tmp_path_factory):
-    return export_bundle(section_v_system(), tmp_path_factory.mktemp("default-bundle"), fmu_dir)
+    return export_bundle(with_built_fmus(section_v_system(), fmu_dir), tmp_path_factory.mktemp("default-bundle"))
 
 
 def test_the_default_bundle_communicates_at_the_base_step(default_bundle):
@@ -44,7 +44,8 @@ def test_an_engine_tracks_the_path_with_the_paper_gains(default_bundle, engine, 
     proc, summary = run_engine(default_bundle, engine, tmp_path / engine, "--t-end", str(T_END), timeout=900)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert summary["status"] == "ok" and summary["t_reached_s"] == pytest.approx(T_END, abs=1e-6)
-    planner = BUILDERS["KinematicCompensator"]({}).planner
-    scored = score(load_csv(tmp_path / engine / "results.csv"), planner, 0.0, T_END)
+    compensator = BUILDERS["KinematicCompensator"]({})
+    scored = score(load_csv(tmp_path / engine / "results.csv"), compensator.planner,
+                   compensator.params.sample_period, 0.0, T_END)
     assert scored["position_error_final_m"] < ON_THE_PATH
-    assert scored["position_error_rms_m"] < ON_THE_PATH
+    assert scored["position_error_rms_second_half_m"] < ON_THE_PATH

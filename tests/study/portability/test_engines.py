@@ -12,7 +12,7 @@ from triwheel.study.section_v.run import run_system
 from triwheel.study.section_v.models import in_process_slave
 from triwheel.core.ssp import read_system
 
-from ..system_packages import require
+from ...system_packages import require
 from .conftest import T_COMPARE, load_csv, run_engine
 from .ecos_schedule import run_ecos_schedule
 
@@ -31,8 +31,7 @@ def triwheel_runs(soft_bundle, tmp_path_factory):
     system, _ = read_system(soft_bundle.ssp)
     out = {}
     for coupling in ("jacobi", "sampled"):
-        result = run_system(system, tmp_path_factory.mktemp(coupling), t_end=T_COMPARE, coupling=coupling,
-                            fmu_dir=soft_bundle.out_dir / "fmus", progress=False)
+        result = run_system(system, tmp_path_factory.mktemp(coupling), t_end=T_COMPARE, coupling=coupling)
         assert result.exit_code == 0
         out[coupling] = load_csv(result.out_dir / "results.csv")
     return out

@@ -13,7 +13,7 @@ from triwheel.core.ssp import NS, read_system
 from triwheel.study.cli.main import main
 from triwheel.study.portability.export import export_bundle
 
-from ..system_packages import require
+from ...system_packages import require
 from .conftest import run_engine
 
 pytestmark = pytest.mark.fmu
@@ -68,29 +68,30 @@ def test_osp_system_structure_has_the_same_system(soft_bundle):
     assert "$" not in readme.replace("$(", "")      # every template placeholder was filled
 
 
-def test_export_command(fmu_dir, tmp_path, capsys):
+def test_export_command(section_v_fmus, fmu_dir, tmp_path, capsys):
     out = tmp_path / "bundle"
     assert main(["export", "--out", str(out), "--fmu-dir", str(fmu_dir), "--set", "DynamicController.K_s2=5"]) == 0
     system, _ = read_system(out / "SectionV.ssp")
     assert system.component("DynamicController").parameters == {"K_s2": 5.0}
     assert sorted(p.name for p in (out / "fmus").iterdir()) == ["DynamicController.fmu", "KinematicCompensator.fmu",
-                                                              "Plant.fmu", "build-stamp.json"]
-    assert main(["export", "--out", str(out), "--fmu-dir", str(fmu_dir), "--set", "DynamicController.K_s9=5"]) == 2
+                                                              "Plant.fmu"]
+    assert main(["export", "--out", str(tmp_path / "b2"), "--fmu-dir", str(fmu_dir), "--set",
+                 "DynamicController.K_s9=5"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     # one line, no traceback (lines before it can only be "triwheel: built ..." if the sources changed)
     assert err[-1].startswith("triwheel: error: --set 'DynamicController.K_s9=5': DynamicController has no parameter 'K_s9'")
     assert not any("Traceback" in line for line in err)
 
 
-def test_export_rejects_an_unknown_parameter_binding(fmu_dir, tmp_path):
+def test_export_rejects_an_unknown_parameter_binding(section_v_fmus, fmu_dir, tmp_path):
     from triwheel.core.errors import BadSystemError
-    system = section_v_system().with_parameters({"Plant": {"no_such": 1.0}})
+    system = section_v_fmus.with_parameters({"Plant": {"no_such": 1.0}})
     with pytest.raises(BadSystemError, match="Plant: its FMU has no parameter 'no_such'"):
-        export_bundle(system, tmp_path, fmu_dir)
+        export_bundle(system, tmp_path)
 
 
-def test_the_ssd_declares_units_and_validates_against_the_ssp_schema(fmu_dir, tmp_path):
-    bundle = export_bundle(section_v_system(), tmp_path, fmu_dir)
+def test_the_ssd_declares_units_and_validates_against_the_ssp_schema(section_v_fmus, fmu_dir, tmp_path):
+    bundle = export_bundle(section_v_fmus, tmp_path)
     ssd = read_ssd(str(bundle.ssp), validate=True)           # fmpy checks it against the SSP 1.0 XSD
     units = {u.name: u for u in ssd.units}
     assert units["N.m"].kg == 1 and units["N.m"].m == 2 and units["N.m"].s == -2
@@ -101,13 +102,13 @@ def test_the_ssd_declares_units_and_validates_against_the_ssp_schema(fmu_dir, tm
 
 @pytest.mark.slow
 @pytest.mark.parametrize("engine", ["libcosim", "ecos"])
-def test_parameters_in_ssv_files_act_as_the_inline_ones(fmu_dir, tmp_path, engine):
+def test_parameters_in_ssv_files_act_as_the_inline_ones(section_v_fmus, fmu_dir, tmp_path, engine):
     if engine == "ecos":
         require("libtbb12")
-    system = section_v_system().with_parameters({"DynamicController": {"K_s2": 5.0}})
+    system = section_v_fmus.with_parameters({"DynamicController": {"K_s2": 5.0}})
     csv = {}
     for files in (False, True):
-        bundle = export_bundle(system, tmp_path / f"files-{files}", fmu_dir, parameter_files=files)
+        bundle = export_bundle(system, tmp_path / f"files-{files}", parameter_files=files)
         proc, summary = run_engine(bundle, engine, tmp_path / f"run-{files}", "--t-end", "1")
         assert proc.returncode == 0 and summary["status"] == "ok", proc.stderr[-1000:]
         csv[files] = (tmp_path / f"run-{files}" / "results.csv").read_bytes()
@@ -115,14 +116,14 @@ def test_parameters_in_ssv_files_act_as_the_inline_ones(fmu_dir, tmp_path, engin
         assert "resources/DynamicController.ssv" in zf.namelist()
     assert csv[True] == csv[False]
     # and the binding acts: with the paper's K_s2 the same second differs
-    paper = export_bundle(section_v_system(), tmp_path / "paper", fmu_dir)
+    paper = export_bundle(section_v_fmus, tmp_path / "paper")
     run_engine(paper, engine, tmp_path / "run-paper", "--t-end", "1")
     assert (tmp_path / "run-paper" / "results.csv").read_bytes() != csv[True]
 
 
-def test_the_bundle_readme_holds_no_path_of_the_exporting_machine(fmu_dir, tmp_path):
+def test_the_bundle_readme_holds_no_path_of_the_exporting_machine(section_v_fmus, fmu_dir, tmp_path):
     import sys
-    bundle = export_bundle(section_v_system(), tmp_path / "bundle", fmu_dir)
+    bundle = export_bundle(section_v_fmus, tmp_path / "bundle")
     text = bundle.readme.read_text()
     for local in (str(tmp_path), sys.prefix, sys.executable, str(fmu_dir)):
         assert local not in text

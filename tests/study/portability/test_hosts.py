@@ -15,7 +15,7 @@ from triwheel.study.cli.main import main
 from triwheel.core import Component
 from triwheel.study.section_v.models import in_process_slave
 
-from ..system_packages import require
+from ...system_packages import require
 
 TORQUES = (5.0, 0.5)
 STEPS = 1000           # of 1 ms: 1 s

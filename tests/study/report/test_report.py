@@ -106,11 +106,11 @@ def test_claims_follow_their_inputs(small_report):
     assert by_id(good)["noise"] and not by_id(bad)["noise"]
     # the same flip for the line-of-sight claim: without LOS 3 x worse passes, equal fails
     ab = good["ablation"]
-    ab["baseline"]["clean"]["position_error_rms_m"], ab["baseline"]["noisy_median_rms_m"] = 0.02, 0.08
-    ab["no_line_of_sight"]["clean"].update(status="ok", position_error_rms_m=0.06)
+    ab["baseline"]["clean"]["position_error_rms_second_half_m"], ab["baseline"]["noisy_median_rms_m"] = 0.02, 0.08
+    ab["no_line_of_sight"]["clean"].update(status="ok", position_error_rms_second_half_m=0.06)
     ab["no_line_of_sight"]["noisy_median_rms_m"] = 0.24
     assert by_id(good)["line_of_sight"]
-    ab["no_line_of_sight"]["clean"]["position_error_rms_m"] = 0.02
+    ab["no_line_of_sight"]["clean"]["position_error_rms_second_half_m"] = 0.02
     assert not by_id(good)["line_of_sight"]
 
 

@@ -6,14 +6,14 @@ import zipfile
 import pytest
 
 from triwheel.study.section_v.run import run_system
-from triwheel.study.section_v.scenario import section_v_system
+from triwheel.study.section_v.scenario import section_v_system, with_built_fmus
 from triwheel.study.cli.main import main
 
 pytestmark = pytest.mark.fmu
 
 
-def test_fmu_cosimulation_equals_the_in_process_loop_bit_for_bit(fmu_dir, tmp_path, section_v_clean):
-    result = run_system(section_v_system(), tmp_path, fmu_dir=fmu_dir, progress=False)
+def test_fmu_cosimulation_equals_the_in_process_loop_bit_for_bit(section_v_fmus, tmp_path, section_v_clean):
+    result = run_system(section_v_fmus, tmp_path)
     assert result.exit_code == 0
     assert (tmp_path / "results.csv").read_bytes() == (section_v_clean.out_dir / "results.csv").read_bytes()
     assert result.summary["steps"] == {"KinematicCompensator": 450, "DynamicController": 4500, "Plant": 45000}
@@ -25,19 +25,19 @@ def test_jacobi_tracks_with_a_softer_steering_gain(fmu_dir, tmp_path):
     # constant I_m / K_s2 is 9 ms at the paper's K_s2 = 10, and the delayed loop diverges. At K_s2 = 5
     # (18 ms) it tracks; the 100 ms compensator delay costs accuracy (13 cm RMS vs 2 cm sampled).
     system = section_v_system().with_parameters({"DynamicController": {"K_s2": 5.0}})
-    result = run_system(system, tmp_path / "fmu", fmu_dir=fmu_dir, coupling="jacobi", progress=False)
+    result = run_system(with_built_fmus(system, fmu_dir), tmp_path / "fmu", coupling="jacobi")
     assert result.exit_code == 0
-    assert result.summary["position_error_rms_m"] < 0.2        # on the path, within 20 cm
+    assert result.summary["position_error_rms_second_half_m"] < 0.2        # on the path, within 20 cm
     assert result.summary["settle_time_s"] is not None
     # the FMUs in this coupling equal the in-process loop in it, bit for bit, as in the sampled one
-    oracle = run_system(system, tmp_path / "in_process", in_process=True, coupling="jacobi", progress=False,
+    oracle = run_system(system, tmp_path / "in_process", in_process=True, coupling="jacobi",
                         figures=False)
     assert (tmp_path / "fmu" / "results.csv").read_bytes() == (tmp_path / "in_process" / "results.csv").read_bytes()
     assert oracle.summary["steps"] == result.summary["steps"]
 
 
-def test_jacobi_with_the_paper_gains_fails_cleanly(fmu_dir, tmp_path):
-    result = run_system(section_v_system(), tmp_path, fmu_dir=fmu_dir, coupling="jacobi", progress=False)
+def test_jacobi_with_the_paper_gains_fails_cleanly(section_v_fmus, tmp_path):
+    result = run_system(section_v_fmus, tmp_path, coupling="jacobi")
     assert result.exit_code == 1 and result.summary["status"] == "failed"
     assert result.summary["error"].startswith("Plant: fmi2DoStep failed at t = ")
     assert (tmp_path / "results.csv").read_text().count("\n") > 10     # rows before the failure are kept

@@ -23,7 +23,7 @@ def test_a_huge_start_position_notes_the_figures_and_keeps_the_status(tmp_path, 
     assert "Traceback" not in capsys.readouterr().err
     summary = _strict_json((tmp_path / "summary.json").read_text())
     assert summary["status"] == "ok" and summary["analysis_error"].startswith("figures: OverflowError")
-    assert summary["position_error_rms_m"] is None           # the RMS of 1e308 overflows: null, not Infinity
+    assert summary["position_error_rms_second_half_m"] is None           # the RMS of 1e308 overflows: null, not Infinity
 
 
 def _strict_json(text):
@@ -87,7 +87,7 @@ def test_a_full_disk_under_the_inline_writer_is_exit_1(tmp_path, monkeypatch):
     def full(values, columns):
         raise OSError(28, "No space left on device")
     monkeypatch.setattr(recorder_module.csv_writer, "format_rows", full)
-    result = run_system(section_v_system(), tmp_path, t_end=3.0, in_process=True, progress=False, figures=False)
+    result = run_system(section_v_system(), tmp_path, t_end=3.0, in_process=True, figures=False)
     monkeypatch.setattr(recorder_module.csv_writer, "format_rows", real_format)
     assert result.exit_code == 1
     assert "cannot write: No space left on device" in json.loads((tmp_path / "summary.json").read_text())["error"]

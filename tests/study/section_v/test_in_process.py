@@ -42,7 +42,7 @@ def test_clean_run_converges(section_v_clean):
     s = section_v_clean.summary
     assert section_v_clean.exit_code == 0 and s["status"] == "ok"
     assert s["position_error_final_m"] < 0.005         # target: final position error < 5 mm
-    assert s["position_error_rms_m"] < 0.02            # and RMS over the second half < 2 cm
+    assert s["position_error_rms_second_half_m"] < 0.02            # and RMS over the second half < 2 cm
     err = tracking_errors(_data(section_v_clean), ROLES)
     last = err["time"] >= 40.0
     # all four system variables of Fig. 7 go to zero: the last 5 s stay within 5 cm and 1 deg

@@ -10,7 +10,7 @@ import pytest
 
 from triwheel.study.section_v.run import run_system
 from triwheel.study.section_v.scenario import section_v_system
-from tests.orchestration.study.test_section_v_in_process import read_columns
+from .test_in_process import read_columns
 
 #: Evaluation-set seeds: never used to choose the membership functions.
 SEEDS = range(10101, 10121)
@@ -33,12 +33,12 @@ def _noisy(seed):
 def noisy_runs(tmp_path_factory):
     """One run per seed, recorded every 100 ms (the compensator's samples; the summary reads only those)."""
     return [run_system(_noisy(seed), tmp_path_factory.mktemp(f"noisy{seed}"), in_process=True,
-                       progress=False, figures=False, record_interval=0.1) for seed in SEEDS]
+                       figures=False, record_interval=0.1) for seed in SEEDS]
 
 
 def test_noisy_runs_track_within_the_targets(noisy_runs):
     assert all(r.summary["status"] == "ok" for r in noisy_runs)
-    rms = np.array([r.summary["position_error_rms_m"] for r in noisy_runs])
+    rms = np.array([r.summary["position_error_rms_second_half_m"] for r in noisy_runs])
     # The targets are set for the 100 evaluation seeds (measured: median 8.2 cm, p95 10.8 cm). These
     # 20 give median 8.1 cm, p95 10.4 cm: a subset's statistics differ from the set's by a few mm.
     # The runs are deterministic (same seed, same bits), so the margin is against legitimate
@@ -60,6 +60,6 @@ def test_no_seed_sets_off_the_wrong_way(noisy_runs):
 
 def test_same_inputs_same_bits(tmp_path, noisy_runs):
     first = noisy_runs[0]
-    again = run_system(_noisy(SEEDS[0]), tmp_path, in_process=True, progress=False, figures=False,
+    again = run_system(_noisy(SEEDS[0]), tmp_path, in_process=True, figures=False,
                        record_interval=0.1)
     assert (again.out_dir / "results.csv").read_bytes() == (first.out_dir / "results.csv").read_bytes()

@@ -16,6 +16,8 @@ import time
 
 import pytest
 
+from triwheel.study.section_v.scenario import with_built_fmus
+
 from triwheel.study.section_v.run import run_system
 from triwheel.study.cli.main import main
 from triwheel.study.sweeps.engine import run_sweep
@@ -68,15 +70,14 @@ def test_local_cluster_table_is_complete_ordered_and_equals_serial_runs(local_sw
     # the same runs done one after the other in this process, without Dask: equal, to the last bit
     spec = read_spec(spec_file)
     for point, row in zip(spec.points, rows):
-        serial = run_system(spec.system_for(point), tmp_path / str(point.index), t_end=spec.t_end,
-                            fmu_dir=fmu_dir, progress=False).summary
+        serial = run_system(with_built_fmus(spec.system_for(point), fmu_dir), tmp_path / str(point.index), t_end=spec.t_end).summary
         for key, value in flatten(serial).items():
             if not is_timing(key) and key not in ("status", "error"):
                 text = "" if value is None else ("true" if value is True else "false" if value is False
                                                  else repr(value) if isinstance(value, float) else str(value))
                 assert row[key] == text, (point.index, key)
     # the runs differ (seed and rate do act), so equal tables are not trivially equal
-    assert len({r["position_error_rms_m"] for r in rows}) == 4
+    assert len({r["position_error_rms_second_half_m"] for r in rows}) == 4
     # each run keeps its summary, parameters and system file; the controller's period matches the axis
     params = json.loads((out / rows[1]["run_dir"] / "parameters.json").read_text())
     assert params["DynamicController"]["sample_period"] == 0.005
@@ -148,9 +149,9 @@ def test_a_failing_run_is_a_row_and_the_others_go_on(fmu_dir, existing_cluster, 
     rows = read_csv(tmp_path / "out" / "sweep.csv")
     assert [r["status"] for r in rows] == ["ok", "failed", "ok"]
     # the component's own message, through the FMU, names the parameter and the value
-    assert "m_p = -5.0 must be > 0" in rows[1]["error"] and rows[1]["position_error_rms_m"] == ""
+    assert "m_p = -5.0 must be > 0" in rows[1]["error"] and rows[1]["position_error_rms_second_half_m"] == ""
     # the runs around it completed normally (1 s: still about 10 m from the path, as in the clean run)
-    assert all(9.0 < float(rows[i]["position_error_rms_m"]) < 11.0 for i in (0, 2))
+    assert all(9.0 < float(rows[i]["position_error_rms_second_half_m"]) < 11.0 for i in (0, 2))
     assert "1 failed" in out and "m_p = -5.0 must be > 0" in out
     assert json.loads((tmp_path / "out/runs/0001/summary.json").read_text())["status"] == "failed"
 
@@ -161,7 +162,7 @@ def test_ctrl_c_keeps_finished_rows_and_resume_completes_the_same_table(fmu_dir,
     spec.write_text('[sweep]\nt_end = 2.0\n[fixed]\n"KinematicCompensator.noise" = true\n'
                     '[axes]\n"KinematicCompensator.seed" = { range = { start = 1, stop = 12 } }\n')
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "triwheel.study.cli.main", "sweep", str(spec), "--workers", "1",
+    cmd = [sys.executable, "-m", "triwheel", "sweep", str(spec), "--workers", "1",
            "--out", str(out), "--fmu-dir", str(fmu_dir), "--no-progress", "--no-plots"]
     # its own process group, as a terminal's foreground job; a process started from a
     # non-interactive shell may inherit SIGINT ignored, so restore the default

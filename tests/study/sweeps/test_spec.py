@@ -127,7 +127,7 @@ def test_initial_heading_in_degrees():
     ({"K_s": [1, 2], "Lambda": [1]}, {"combine": "zip"}, None, "zipped axes differ in length: K_s (2), Lambda (1)"),
     ({"K_s": [1]}, {"combine": "spiral"}, None, "sweep.combine: 'spiral'"),
     ({"K_s": [1]}, {"t_end": "long"}, None, "sweep.t_end: 'long' is not a Real"),
-    ({"K_s": [1]}, {"t_end": 0}, None, "sweep.t_end: 0.0 must be >"),
+    ({"K_s": [1]}, {"t_end": 0}, None, "sweep.t_end 0.0: must be > 0.0 s"),
     ({"K_s": [1]}, {"coupling": "gauss"}, None, "sweep.coupling: 'gauss' is not one of sampled, jacobi"),
     ({"K_s": [1]}, {"workers": 4}, None, "sweep.workers: unknown key 'workers'"),
     ({"K_s": [1]}, {}, {"Plant.mass": 3}, "fixed.Plant.mass: unknown axis 'Plant.mass'"),
@@ -154,7 +154,7 @@ def test_malformed_spec_through_the_cli_exits_2_with_one_line(tmp_path, capsys):
     assert main(["sweep", str(spec), "--no-progress"]) == 2
     assert "not valid TOML" in capsys.readouterr().err
     assert main(["sweep", "montecarlo", "--workers", "0", "--no-progress"]) == 2
-    assert "--workers 0: must be >= 1" in capsys.readouterr().err
+    assert "--workers 0: must be a whole number >= 1" in capsys.readouterr().err
     for bad in ("0", "-5", "inf", "nan"):
         assert main(["sweep", "montecarlo", "--worker-timeout", bad, "--out", str(tmp_path / "w"), "--no-progress"]) == 2
         assert f"--worker-timeout {float(bad):g}: must be a positive number of seconds" in capsys.readouterr().err
