@@ -146,7 +146,7 @@ class SampledBlock:
 
 def check_finite(owner: str, names, values) -> None:
     """Raise :class:`InputError` naming the first input that is NaN or infinite."""
-    for name, value in zip(names, values):
+    for name, value in zip(names, values, strict=True):
         if not isfinite(value):
             raise InputError(f"{owner}: input {name} = {value!r} is not finite")
 
@@ -167,4 +167,4 @@ def attribute_reader(names):
 
 def write_attributes(block, names, values) -> None:
     """Set the plain attributes ``names`` of ``block`` to ``values`` (inputs are plain attributes)."""
-    vars(block).update(zip(names, values))
+    vars(block).update(zip(names, values, strict=True))

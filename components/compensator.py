@@ -24,8 +24,8 @@ differentiates the 10 Hz jumps.
 The line-of-sight angle atan2(eta_e, xi_e) jumps from +180 to -180 deg when the
 desired position passes straight behind the robot, where Table I turns hardest one
 way or the other (rows PB and NB). Within LOS_BEHIND_BAND of straight behind and
-at least LOS_HYSTERESIS_DISTANCE away, the angle counts as on the side where the desired position was last seen outside the
-band; if it has not been seen outside yet (Section V starts with it exactly behind),
+at least LOS_HYSTERESIS_DISTANCE away, the angle counts as on the side where the desired position
+was last seen outside the band; if it has not been seen outside yet (Section V starts with it exactly behind),
 as on the side the heading error theta_e points to. Sensor noise therefore cannot
 flip the turn direction while the robot turns round (docs/reconstruction.md).
 """

@@ -52,12 +52,14 @@ class ControllerParameters:
         for name, size in (("K_s", 2), ("Lambda", 2), ("Gamma", 4)):
             values = tuple(getattr(self, name))
             if len(values) != size:
-                raise ParameterError(f"DynamicController: parameter {name} = {values!r} must have {size} diagonal entries")
+                raise ParameterError(f"DynamicController: parameter {name} = {values!r} must have {size} "
+                                     "diagonal entries")
             object.__setattr__(self, name, tuple(require_positive("DynamicController", f"{name}{i + 1}", v)
                                                  for i, v in enumerate(values)))
         theta = tuple(float(v) for v in self.theta_hat_0)
         if len(theta) != 4 or not all(isfinite(v) for v in theta):
-            raise ParameterError(f"DynamicController: parameter theta_hat_0 = {self.theta_hat_0!r} must be 4 finite numbers")
+            raise ParameterError(f"DynamicController: parameter theta_hat_0 = {self.theta_hat_0!r} must be "
+                                 "4 finite numbers")
         object.__setattr__(self, "theta_hat_0", theta)
         object.__setattr__(self, "sample_period",
                            require_positive("DynamicController", "sample_period", self.sample_period))
@@ -126,7 +128,7 @@ class DynamicController(SampledBlock):
     def advance(self) -> None:
         """Theta_hat over one sample period: forward Euler on the adaptive law (40)."""
         T = self.clock.period
-        self._set_theta_hat(tuple(th + T * d for th, d in zip(self._theta_hat, self._theta_hat_dot)))
+        self._set_theta_hat(tuple(th + T * d for th, d in zip(self._theta_hat, self._theta_hat_dot, strict=True)))
 
     def _set_theta_hat(self, theta_hat):
         self._theta_hat = theta_hat

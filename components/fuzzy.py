@@ -204,7 +204,8 @@ def load_rule_base(path: str | Path | None = None) -> RuleBase:
             raise _err(source, f"rules.{bl}", f"block for {block.name} = {bl} is missing")
         extra = sorted(set(table) - set(row.labels))
         if extra:
-            raise _err(source, f"rules.{bl}.{extra[0]}", f"{extra[0]!r} is not a label of {row.name} {list(row.labels)}")
+            raise _err(source, f"rules.{bl}.{extra[0]}",
+                       f"{extra[0]!r} is not a label of {row.name} {list(row.labels)}")
         for j, rl in enumerate(row.labels):
             key = f"rules.{bl}.{rl}"
             cells = table.get(rl)
@@ -215,7 +216,7 @@ def load_rule_base(path: str | Path | None = None) -> RuleBase:
                 if len(parts) != len(outputs):
                     raise _err(source, f"{key}[{k + 1}]", f"{cell!r} must look like "
                                + "/".join(f"<{o.name} label>" for o in outputs))
-                for o, (var, label) in enumerate(zip(outputs, parts)):
+                for o, (var, label) in enumerate(zip(outputs, parts, strict=True)):
                     if label.strip() not in var.labels:
                         raise _err(source, f"{key}[{k + 1}]", f"{cell!r}: {label.strip()!r} is not a label of "
                                    f"{var.name} {list(var.labels)}")
@@ -252,7 +253,7 @@ class FuzzyEngine:
                                          rb.row.memberships(row_value)[None, :, None]),
                               rb.column.memberships(column_value)[None, None, :]).ravel()
         result = []
-        for cons, curves, half, n in zip(self._cons, self._curves, self._grids, self._n_labels):
+        for cons, curves, half, n in zip(self._cons, self._curves, self._grids, self._n_labels, strict=True):
             level = np.zeros(n)
             np.maximum.at(level, cons, strength)
             shaped = np.minimum(level[:, None], curves) if rb.implication == "min" else level[:, None] * curves

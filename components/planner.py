@@ -57,7 +57,8 @@ class PlannerParameters:
                                      f"{MAX_COORDINATE_M:g} m of the origin in x and y")
         for i in range(1, len(pts)):
             if pts[i] == pts[i - 1]:
-                raise ParameterError(f"Planner: waypoints {i} and {i + 1} are both {pts[i]!r}; consecutive waypoints must differ")
+                raise ParameterError(f"Planner: waypoints {i} and {i + 1} are both {pts[i]!r}; "
+                                     "consecutive waypoints must differ")
         object.__setattr__(self, "waypoints", pts)
         object.__setattr__(self, "duration", require_positive("Planner", "duration", self.duration))
         object.__setattr__(self, "start_heading", require_finite("Planner", "start_heading", self.start_heading))
@@ -101,7 +102,7 @@ class Planner:
     """Cubic-spline reference q_d(t); see the module docstring."""
 
     def __init__(self, params: PlannerParameters = PlannerParameters(), rho: float = 1.25):
-        from scipy.interpolate import CubicSpline     # here, not at import: the plant and the controller need no scipy
+        from scipy.interpolate import CubicSpline  # here, not at import: the plant and the controller need no scipy
         self.params = params
         self.rho = require_positive("Planner", "rho", rho)
         pts = np.array(params.waypoints)
@@ -141,7 +142,8 @@ class Planner:
         (x, y), (x1, y1), (x2, y2), (x3, y3) = self.flat_outputs(t)
         D = x1 * x1 + y1 * y1                      # v_d^2
         if not D > 0.0:
-            raise ParameterError(f"Planner: the reference speed is zero at t = {t!r} s; waypoints/timing give no heading")
+            raise ParameterError(f"Planner: the reference speed is zero at t = {t!r} s; "
+                                 "waypoints/timing give no heading")
         v = sqrt(D)
         D1 = 2.0 * (x1 * x2 + y1 * y2)
         D2 = 2.0 * (x2 * x2 + y2 * y2 + x1 * x3 + y1 * y3)

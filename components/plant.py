@@ -71,6 +71,9 @@ class PlantParameters:
     internal_step: float = parameter(DEFAULT_INTERNAL_STEP, "s", "RK4 integration step (upper bound)")
 
 
+#: The defaults of :class:`Plant` (frozen: shared safely).
+DEFAULT_ROBOT, DEFAULT_INITIAL = RobotParameters(), PlantInitialState()
+
 #: Unit and meaning of every input and output.
 SIGNALS = {
     "tau1": ("N.m", "spin torque on the front wheel"), "tau2": ("N.m", "steering torque on the front wheel"),
@@ -94,8 +97,8 @@ class Plant:
     def from_parameters(cls, params: PlantParameters) -> "Plant":
         return cls(params.robot, params.initial, params.internal_step)
 
-    def __init__(self, robot: RobotParameters = RobotParameters(),
-                 initial: PlantInitialState = PlantInitialState(), internal_step: float = DEFAULT_INTERNAL_STEP):
+    def __init__(self, robot: RobotParameters = DEFAULT_ROBOT, initial: PlantInitialState = DEFAULT_INITIAL,
+                 internal_step: float = DEFAULT_INTERNAL_STEP):
         self.robot = robot
         self.initial = initial
         internal_step = require_positive("Plant", "internal_step", internal_step)
@@ -135,7 +138,8 @@ class Plant:
             x = (float("nan"),) * len(STATE_NAMES)
         if not isfinite(sum(x)):
             raise InputError(f"Plant: the state diverged (not finite) at t = {t + h!r} s "
-                             f"with tau1 = {self.tau1!r}, tau2 = {self.tau2!r}: {dict(zip(STATE_NAMES, x))}")
+                             f"with tau1 = {self.tau1!r}, tau2 = {self.tau2!r}: "
+                             f"{dict(zip(STATE_NAMES, x, strict=True))}")
         if whole and clock.between is None:
             clock.n += k                          # on the grid: time stays t0 + n * internal_step exactly
         else:

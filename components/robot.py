@@ -28,7 +28,7 @@ class RobotParameters:
     a: float = parameter(0.3, "m", "wheel radius")
     rho_r: float = parameter(0.5, "m", "mass centre to rear axle")
     rho_f: float = parameter(0.75, "m", "mass centre to front wheel")
-    l: float = parameter(1.75, "m", "platform length")
+    l: float = parameter(1.75, "m", "platform length")  # noqa: E741 - the paper's l
     w: float = parameter(1.5, "m", "platform width")
     m_p: float = parameter(20.0, "kg", "platform mass")
     m_p_edge: float = parameter(6.0, "kg", "mass of the platform edge m'_p")

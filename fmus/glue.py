@@ -132,7 +132,7 @@ class ComponentSlave(Fmi2Slave):
     def _set_inputs(self, names, values):
         comp = self._component
         if comp is None:
-            self._inputs.update(zip(names, values))
+            self._inputs.update(zip(names, values, strict=True))
         else:
             write_attributes(comp, names, values)
         self._fresh = False
@@ -218,7 +218,7 @@ class ComponentSlave(Fmi2Slave):
         names = self._writers.get(tuple(vrs))
         if names is None or self._component is None:
             return self._set_real_first(vrs, values)
-        self._component_vars.update(zip(names, values))
+        self._component_vars.update(zip(names, values, strict=True))
         self._fresh = False
 
     def _set_real_first(self, vrs, values):
@@ -271,14 +271,14 @@ class ComponentSlave(Fmi2Slave):
         self._fresh = False
 
     # -- model description: the truth about outputs and their dependencies ---------
-    def to_xml(self, model_options=dict()):
+    def to_xml(self, model_options=None):
         self.guid = "00000000-0000-0000-0000-000000000000"    # replaced by a content hash below
-        root = super().to_xml(model_options)
+        root = super().to_xml(model_options or {})
         root.attrib.pop("generationDateAndTime", None)          # optional; would differ between rebuilds
         root.set("version", triwheel_version())
         root.set("generationTool", f"triwheel {triwheel_version()} with {root.get('generationTool')}")
         index = {v.name: i + 1 for i, v in enumerate(self.vars.values())}
-        for node, var in zip(root.find("ModelVariables"), self.vars.values()):
+        for node, var in zip(root.find("ModelVariables"), self.vars.values(), strict=True):
             real = node.find("Real")
             if real is not None and real.get("start") is not None:
                 real.set("start", repr(float(var.getter())))   # round-trip exact, not 16 digits

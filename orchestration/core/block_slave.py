@@ -52,14 +52,14 @@ class BlockSlave:
         self.block.start(start_time)
 
     def set_inputs(self, values) -> None:
-        self._vars.update(zip(self._in, values))
+        self._vars.update(zip(self._in, values, strict=True))
 
     def set_some_inputs(self, positions, values) -> None:
         """Set the bound inputs at ``positions`` (indices into the ``bind`` order) only."""
         names = self._some.get(positions)
         if names is None:
             names = self._some[positions] = tuple(self._in[j] for j in positions)
-        self._vars.update(zip(names, values))
+        self._vars.update(zip(names, values, strict=True))
 
     def get_outputs(self) -> list:
         block = self.block

@@ -152,8 +152,9 @@ class Execution:
                     self._call(i, "initialize", t0, self.slaves[i].initialize, t0)
                 self._loop(K, comm, record, list(observers), progress)
         finally:
-            self.stats = RunStats(self._k, dict(zip(self.names, self.steps)), dict(zip(self.names, self.busy)),
-                                  perf_counter() - wall0, dict(zip(self.names, self.calls)), process_time() - cpu0)
+            per_slave = [dict(zip(self.names, v, strict=True)) for v in (self.steps, self.busy, self.calls)]
+            self.stats = RunStats(self._k, per_slave[0], per_slave[1], perf_counter() - wall0, per_slave[2],
+                                  process_time() - cpu0)
         return self.stats
 
     def _loop(self, K, comm, record, observers, progress) -> None:
@@ -171,7 +172,7 @@ class Execution:
         steps, calls = self.steps, self.calls
         calls_before = list(calls)
         step_size = [c * h for c in comm]                             # of each doStep call
-        own_steps = [c // f for c, f in zip(comm, self.factors)]       # own steps in each call
+        own_steps = [c // f for c, f in zip(comm, self.factors, strict=True)]       # own steps in each call
         fetch = self._fetcher()
         steppers = [s.do_step for s in self.slaves]
         set_all = [s.set_inputs for s in self.slaves]

@@ -34,13 +34,14 @@ WRITER_PROCESS = True
 class CsvRecorder:
     """Writes ``time, component.variable, ...`` every ``every`` ticks; floats as shortest round-trip repr.
 
-    With ``path`` None nothing is written (and nothing kept). ``stop_tick``: the run's last tick, if known (then the last second is handed over in tenths).
+    With ``path`` None nothing is written (and nothing kept). ``stop_tick``: the run's last tick, if
+    known (then the last second is handed over in tenths).
     """
 
     def __init__(self, path, names, outputs, every: int, base_step: float, writer_process=None, stop_tick=None):
         self.path = None if path is None else Path(path)
         self.every = every
-        self.columns = ["time"] + [f"{n}.{v}" for n, outs in zip(names, outputs) for v in outs]
+        self.columns = ["time"] + [f"{n}.{v}" for n, outs in zip(names, outputs, strict=True) for v in outs]
         self._flat = []                                   # values not yet handed to the writer, row after row
         self._rows = 0                                    # rows recorded so far
         self.last_time = None                             # time of the last row
@@ -139,7 +140,7 @@ class ArrayRecorder:
 
     def __init__(self, names, outputs, every: int, stop_tick: int | None = None):
         self.every = every
-        self.columns = ["time"] + [f"{n}.{v}" for n, outs in zip(names, outputs) for v in outs]
+        self.columns = ["time"] + [f"{n}.{v}" for n, outs in zip(names, outputs, strict=True) for v in outs]
         if stop_tick is not None and (stop_tick // every + 1) * len(self.columns) > MAX_KEPT_VALUES:
             raise RecordingError(f"{stop_tick // every + 1} rows of {len(self.columns)} columns would be "
                                  f"more than {MAX_KEPT_VALUES} values in memory: record less often, or to a file")

@@ -56,8 +56,8 @@ def simulate(system=None, *, t_end=None, noise=False, seed=None, coupling="sampl
     there (refused if it holds files, unless ``overwrite``); ``fmu_dir``: where triwheel's FMUs are
     built (default: the user's cache folder).
     """
-    from .section_v.run import check_run, fmu_library, run_system, with_fmus
     from .progress import Progress
+    from .section_v.run import check_run, fmu_library, run_system, with_fmus
     system = _system(system)
     if not in_process:
         system = with_fmus(system, fmu_dir)

@@ -115,7 +115,7 @@ def measure(t_end, repeat, fmu_dir, work, log=print) -> dict:
     med = {name: v["median"] for name, v in res.items()}
     fmu_runs = runs["fmu_sampled"]
     overhead = [_wall(r) - sum(r["fmu_time_s"].values()) for r in fmu_runs]
-    algorithm = [o - r["recorder_time_s"] - r["recorder_wait_time_s"] for o, r in zip(overhead, fmu_runs)]
+    algorithm = [o - r["recorder_time_s"] - r["recorder_wait_time_s"] for o, r in zip(overhead, fmu_runs, strict=True)]
     # per FMU step: the median over the runs of each (one run's slow spell moves one sample only)
     def us_per_step(rs, comp):
         return statistics.median(1e6 * r["fmu_time_s"][comp] / r["do_step_calls"][comp] for r in rs)
@@ -124,7 +124,7 @@ def measure(t_end, repeat, fmu_dir, work, log=print) -> dict:
         fmu_us, own_us = us_per_step(fmu_runs, comp), us_per_step(runs["in_process"], comp)
         per_step[comp] = {"fmu_us_per_step": fmu_us, "component_us_per_step": own_us,
                           "fmi_overhead_us_per_step": fmu_us - own_us, "do_step_calls": calls}
-    pairs = [_wall(f) / _wall(i) for f, i in zip(runs["fmu_sampled"], runs["in_process"])]
+    pairs = [_wall(f) / _wall(i) for f, i in zip(runs["fmu_sampled"], runs["in_process"], strict=True)]
     ratios = {"fmu_sampled_over_in_process": med["fmu_sampled"] / med["in_process"],
               # not targets: other views of the same ratio where the machine's speed wanders (a slow
               # spell only adds time, so the fastest runs are the least disturbed: timeit's advice)
@@ -132,8 +132,10 @@ def measure(t_end, repeat, fmu_dir, work, log=print) -> dict:
               "fmu_sampled_over_in_process_pair_median": statistics.median(pairs),
               "fmu_jacobi_over_in_process_jacobi": med["fmu_jacobi"] / med["in_process_jacobi"],
               # each run's share of its own wall time (the machine's speed changes between runs)
-              "master_overhead_fraction": statistics.median(o / _wall(r) for o, r in zip(overhead, fmu_runs)),
-              "master_algorithm_fraction": statistics.median(a / _wall(r) for a, r in zip(algorithm, fmu_runs)),
+              "master_overhead_fraction": statistics.median(o / _wall(r)
+                                                            for o, r in zip(overhead, fmu_runs, strict=True)),
+              "master_algorithm_fraction": statistics.median(a / _wall(r)
+                                                             for a, r in zip(algorithm, fmu_runs, strict=True)),
               "recorder_fraction": statistics.median((r["recorder_time_s"] + r["recorder_wait_time_s"]) / _wall(r)
                                                      for r in fmu_runs),
               "in_process_realtime_factor": t_end / med["in_process"],
@@ -142,7 +144,8 @@ def measure(t_end, repeat, fmu_dir, work, log=print) -> dict:
     for key, target in TARGETS.items():
         lower_is_better = key in ("fmu_sampled_over_in_process", "master_overhead_fraction")
         value = ratios[key]
-        targets[key] = {"value": value, "target": target, "met": value <= target if lower_is_better else value >= target}
+        met = value <= target if lower_is_better else value >= target
+        targets[key] = {"value": value, "target": target, "met": met}
     return {"machine": machine(), "scenario": {"system": system.origin, "t_end_s": t_end, "repeat": repeat,
                                                "loop_runs": repeat * LOOP_RUNS_PER_REPEAT,
                                                "record_interval_s": 0.01, "jacobi_overrides": JACOBI_OVERRIDES},
@@ -259,7 +262,7 @@ def sweep_throughput(t_end, runs, fmu_dir, work, repeat=DEFAULT_REPEAT, log=prin
                 f"{rates[2][-1]:.2f} with 2")
     out = {f"{n}_workers": {"runs": runs, "runs_per_s": _stats(rs)} for n, rs in rates.items()}
     out["speedup"] = out["2_workers"]["runs_per_s"]["median"] / out["1_workers"]["runs_per_s"]["median"]
-    out["pair_speedups"] = [b / a for a, b in zip(rates[1], rates[2])]
+    out["pair_speedups"] = [b / a for a, b in zip(rates[1], rates[2], strict=True)]
     out["two_plain_processes"] = machine_ceiling(spec(runs, "ceiling"), fmu_dir, runs, work)
     log(f"bench: two plain processes: x{out['two_plain_processes']['speedup']:.2f} (the machine's ceiling)")
     return out

@@ -5,8 +5,16 @@ import math
 import numpy as np
 import pytest
 
-from triwheel.components import (CompensatorParameters, ControllerParameters, DynamicController,
-                                 KinematicCompensator, Planner, PostureSensor, RobotParameters, SensorParameters)
+from triwheel.components import (
+    CompensatorParameters,
+    ControllerParameters,
+    DynamicController,
+    KinematicCompensator,
+    Planner,
+    PostureSensor,
+    RobotParameters,
+    SensorParameters,
+)
 from triwheel.components.compensator import corrected_references, posture_error, wrap_angle
 from triwheel.components.dynamics import coriolis_matrix, input_matrix, mass_matrix
 from triwheel.components.errors import InputError, ParameterError
@@ -27,7 +35,8 @@ def test_corrected_reference_derivatives_agree_with_finite_differences(t, dv, dw
     # the compensations are held over a sample, so (33)'s derivatives are those of the smooth
     # reference with dv, dw fixed; central differences with 1e-4 s are accurate to ~1e-7 here
     d = 1e-4
-    f = lambda tt: corrected_references(PLANNER.reference(tt), dv, dw, ROBOT.a, ROBOT.rho, 0.6, 5.0)
+    def f(tt):
+        return corrected_references(PLANNER.reference(tt), dv, dw, ROBOT.a, ROBOT.rho, 0.6, 5.0)
     u_c1, u_c1_dot, y_c2, u_c2, u_c2_dot = f(t)
     p, m = f(t + d), f(t - d)
     assert u_c1_dot == pytest.approx((p[0] - m[0]) / (2 * d), rel=1e-5, abs=1e-6)
@@ -112,7 +121,7 @@ def test_adaptive_law_sign_and_euler_step():
     ctrl.evaluate()
     before, rate = ctrl.get_state()[1:], ctrl._theta_hat_dot
     ctrl.do_step(0.0, 0.01)
-    assert ctrl.get_state()[1:] == tuple(b + 0.01 * r for b, r in zip(before, rate))
+    assert ctrl.get_state()[1:] == tuple(b + 0.01 * r for b, r in zip(before, rate, strict=True))
     # Theta_hat_dot = -Gamma^-1 Delta^T s: the first entry's regressor is u_s1_dot sin^2 + ..., here > 0
     assert rate[0] < 0.0 and ctrl.s1 > 0.0
 

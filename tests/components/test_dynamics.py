@@ -6,8 +6,14 @@ import numpy as np
 import pytest
 
 from triwheel.components import Plant, PlantInitialState, RobotParameters
-from triwheel.components.dynamics import (coriolis_matrix, input_matrix, input_matrix_inverse, kinetic_energy,
-                                          mass_matrix, regressor)
+from triwheel.components.dynamics import (
+    coriolis_matrix,
+    input_matrix,
+    input_matrix_inverse,
+    kinetic_energy,
+    mass_matrix,
+    regressor,
+)
 from triwheel.components.kinematics import generalized_velocities, rolling_constraint_residuals
 
 ROBOT = RobotParameters()
@@ -120,9 +126,9 @@ def test_plant_integrator_agrees_with_the_reference_dynamics():
 
     h = 1e-3
     k1 = f(x0)
-    k2 = f([a + h / 2 * b for a, b in zip(x0, k1)])
-    k3 = f([a + h / 2 * b for a, b in zip(x0, k2)])
-    k4 = f([a + h * b for a, b in zip(x0, k3)])
-    ref = [a + h / 6 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(x0, k1, k2, k3, k4)]
+    k2 = f([a + h / 2 * b for a, b in zip(x0, k1, strict=True)])
+    k3 = f([a + h / 2 * b for a, b in zip(x0, k2, strict=True)])
+    k4 = f([a + h * b for a, b in zip(x0, k3, strict=True)])
+    ref = [a + h / 6 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(x0, k1, k2, k3, k4, strict=True)]
     plant.do_step(0.0, h)
     assert plant.get_state()[1:] == pytest.approx(ref, rel=1e-13, abs=1e-15)   # same formulas, other order

@@ -8,7 +8,6 @@ from triwheel.components.fuzzy import MAX_OUTPUT_POINTS, load_rule_base
 from triwheel.components.plant import MIN_INTERNAL_STEP
 
 
-
 def _rule_file(tmp_path, old, new):
     from importlib import resources
     text = resources.files("triwheel.components").joinpath("data", "table1.toml").read_text()

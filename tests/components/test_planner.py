@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from triwheel.components import Planner, PlannerParameters, SECTION_V_WAYPOINTS
+from triwheel.components import SECTION_V_WAYPOINTS, Planner, PlannerParameters
 from triwheel.components.errors import ParameterError
 from triwheel.components.planner import format_waypoints, parse_waypoints
 
@@ -14,7 +14,7 @@ PLANNER = Planner(PlannerParameters(), rho=1.25)
 
 def test_passes_through_every_waypoint():
     knots = PLANNER.spline.x
-    for t, (x, y) in zip(knots, SECTION_V_WAYPOINTS):
+    for t, (x, y) in zip(knots, SECTION_V_WAYPOINTS, strict=True):
         ref = PLANNER.reference(float(t))
         assert (ref.x_rd, ref.y_rd) == pytest.approx((x, y), abs=1e-9)   # interpolation is exact up to rounding
 
@@ -25,7 +25,8 @@ def test_start_heading_is_clamped_to_45_degrees():
 
 def test_unclamped_start_is_the_plain_spline_heading():
     free = Planner(PlannerParameters(clamp_start_heading=False))
-    assert math.degrees(free.reference(0.0).theta_d) == pytest.approx(79.85, abs=0.05)  # the plain spline starts at about 80 deg
+    # the plain spline starts at about 80 deg
+    assert math.degrees(free.reference(0.0).theta_d) == pytest.approx(79.85, abs=0.05)
 
 
 @pytest.mark.parametrize("t", np.linspace(0.3, 44.7, 23))

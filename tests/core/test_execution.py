@@ -282,9 +282,12 @@ def test_only_moved_inputs_are_set_and_that_changes_nothing(coupling):
         class Rows:
             every = 10
 
+            def __init__(self, seen):
+                self.seen = seen
+
             def observe(self, k, t, values):
-                seen.append((k, [list(v) for v in values]))
-        Execution(system, slaves, coupling).run(1.0, [Rows()])
+                self.seen.append((k, [list(v) for v in values]))
+        Execution(system, slaves, coupling).run(1.0, [Rows(seen)])
         rows[wrapper] = seen
         controller = slaves["DynamicController"].sets
         if wrapper is FullSetsOnly:

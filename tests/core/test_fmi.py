@@ -6,8 +6,8 @@ import pytest
 
 from triwheel.core.errors import BadSystemError, SimulationError
 from triwheel.core.fmi import FmuLibrary, FmuSlave
-from triwheel.fmus.hosting import hooks_for
 from triwheel.core.fmi import file as fmi_file
+from triwheel.fmus.hosting import hooks_for
 
 pytestmark = pytest.mark.fmu
 

@@ -44,7 +44,7 @@ def test_writer_process_and_inline_write_the_same_bytes_round_trip_exact(tmp_pat
     lines = data.decode().splitlines()
     assert lines[0] == "time,A.x,A.y,B.z" and len(lines) == 251
     # every value reads back to the same float, bit for bit (repr is shortest round-trip)
-    for line, (k, (a, b)) in zip(lines[1:], enumerate(rows)):
+    for line, (k, (a, b)) in zip(lines[1:], enumerate(rows), strict=True):
         got = [float(v) for v in line.split(",")]
         want = [k * 0.01, *a, *b]
         assert [array("d", [v]).tobytes() for v in got] == [array("d", [v]).tobytes() for v in want]

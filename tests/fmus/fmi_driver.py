@@ -10,8 +10,10 @@ def _collecting_callbacks(messages):
     """FMI callbacks whose logger appends to ``messages`` (fmpy's logger proxy is one per process:
     the master's message routing, reused here, tells the instances apart)."""
     import ctypes
+
     from fmpy.fmi2 import defaultCallbacks, fmi2CallbackFunctions
     from fmpy.logging import addLoggerProxy
+
     from triwheel.core.fmi import slave as fmu_slave
     route = next(fmu_slave._ROUTE_IDS)
     fmu_slave._ROUTES[route] = messages

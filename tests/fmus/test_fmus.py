@@ -9,11 +9,11 @@ from fmpy.validation import validate_fmu
 
 from triwheel.components import DynamicController, KinematicCompensator, Plant
 from triwheel.components.configure import PARAMETERS
+from triwheel.core import Capabilities, Execution
 from triwheel.fmus import front
 from triwheel.fmus.build import FMUS, build_all
-from triwheel.study.section_v.scenario import section_v_system
-from triwheel.core import Capabilities, Execution
 from triwheel.study.section_v.models import in_process_slave
+from triwheel.study.section_v.scenario import section_v_system
 
 from .fmi_driver import Driven, fmu_file
 

@@ -74,7 +74,8 @@ def bare_site(tmp_path):
 def test_fmus_run_without_triwheel(fmu_dir, tmp_path, bare_site):
     script = tmp_path / "drive.py"
     script.write_text(SCRIPT)
-    proc = subprocess.run([sys.executable, "-I", "-S", script, str(fmu_dir), str(bare_site)], capture_output=True, text=True, timeout=120,
+    proc = subprocess.run([sys.executable, "-I", "-S", script, str(fmu_dir), str(bare_site)], capture_output=True,
+                          text=True, timeout=120,
                           cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     got = json.loads(proc.stdout.strip().splitlines()[-1])

@@ -20,7 +20,8 @@ one process):
     python orchestration/study/membership_search.py evaluate --out study-out --candidates all
 
 ``--quick`` is a smoke check: 3 tuning seeds, and for ``evaluate`` 3 seeds that belong to
-neither set (9001-9003), recorded under ``quick-*.json``. Results land in ``<out>/tuning.json`` and ``<out>/evaluation.json``
+neither set (9001-9003), recorded under ``quick-*.json``. Results land in ``<out>/tuning.json`` and
+``<out>/evaluation.json``
 (per seed, plus the summary statistics printed as a table).
 """
 

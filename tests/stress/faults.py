@@ -135,7 +135,7 @@ def sweep_kills(n, fmus, work):
     for s in range(n):
         out = work / f"killed{s}"
 
-        def killer():
+        def killer(out=out):
             for after in (1, 4):
                 deadline = time.monotonic() + 300
                 while time.monotonic() < deadline and not (

@@ -6,7 +6,8 @@ Not part of the default test run (minutes). Usage:
 
 Each run is one process of tests/portability/fmi_host.c in generic mode (it never calls
 finalizePythonInterpreter, as no third-party host does) with the environment `triwheel host-env`
-gives for that Python: 0.2 s of one FMU at its own step (generic_host.RUN_TIME). ``--together`` adds runs of all three FMUs
+gives for that Python: 0.2 s of one FMU at its own step (generic_host.RUN_TIME). ``--together`` adds runs
+of all three FMUs
 in one process, freed in reverse order, each library dlclosed before exit. Abnormal = killed by a
 signal or a non-zero exit code. Prints a JSON table {python: {fmu: {outcome: count}}}.
 """

@@ -56,7 +56,7 @@ def unpatch(src: Path, dst: Path) -> None:
             for item in zin.infolist():
                 data = zin.read(item)
                 if item.filename.count("/") == 1 and item.filename.endswith(".py") and b"_NAMESPACE_REFS" in data:
-                    data = b"\n".join(l for l in data.split(b"\n") if b"_NAMESPACE_REFS" not in l)
+                    data = b"\n".join(line for line in data.split(b"\n") if b"_NAMESPACE_REFS" not in line)
                 zout.writestr(item, data)
     stamp = src / "build-stamp.json"
     if stamp.exists():
@@ -92,7 +92,7 @@ def main() -> int:
                                "--fmu-dir", str(fmus), "--out", str(work / f"run{i}"), "--no-progress"],
                               capture_output=True, env=env)
         runs[outcome(proc)] += 1
-    for i in range(args.loads):
+    for _ in range(args.loads):
         proc = subprocess.run([sys.executable, "-c", LOADER, str(fmus), "0" if drop_finalize else "1"],
                               capture_output=True, env=env)
         loads[outcome(proc)] += 1

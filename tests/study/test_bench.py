@@ -31,7 +31,7 @@ def test_bench_quick_writes_json(fmu_dir, tmp_path, capsys):
     one, two = sweep["1_workers"]["runs_per_s"], sweep["2_workers"]["runs_per_s"]
     assert len(one["runs"]) == len(two["runs"]) == len(sweep["pair_speedups"]) == DEFAULT_REPEAT
     assert sweep["speedup"] == two["median"] / one["median"] and one["min"] <= one["median"] <= one["max"]
-    assert sweep["pair_speedups"] == [b / a for a, b in zip(one["runs"], two["runs"])]
+    assert sweep["pair_speedups"] == [b / a for a, b in zip(one["runs"], two["runs"], strict=True)]
     ceiling = sweep["two_plain_processes"]
     assert ceiling["seconds_per_run_alone"] > 0 and ceiling["speedup"] == pytest.approx(
         2 * ceiling["seconds_per_run_alone"] / ceiling["seconds_per_run_two_at_once"])

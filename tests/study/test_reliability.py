@@ -10,11 +10,11 @@ from pathlib import Path
 
 import pytest
 
-from triwheel.study.section_v.run import run_system
 from triwheel.core import Component, Connection, System
 from triwheel.core.fmi import slave as fmu_slave
-from triwheel.study.cli.main import main
 from triwheel.core.ssp import write_ssd
+from triwheel.study.cli.main import main
+from triwheel.study.section_v.run import run_system
 
 pytestmark = pytest.mark.fmu
 HERE = Path(__file__).parent

@@ -12,8 +12,6 @@ from pathlib import Path
 
 import pytest
 
-from triwheel.study.section_v.run import run_system
-from triwheel.study.section_v.scenario import section_v_system
 from triwheel.core import files
 from triwheel.core.errors import SimulationError
 from triwheel.core.slave import CRITICAL
@@ -22,6 +20,8 @@ from triwheel.study.cli.main import main
 from triwheel.study.errors import BadUsageError
 from triwheel.study.outputs import LOCK_NAME, results_folder
 from triwheel.study.section_v import run as run_module
+from triwheel.study.section_v.run import run_system
+from triwheel.study.section_v.scenario import section_v_system
 
 
 def owned(out):

@@ -27,7 +27,8 @@ def _set_all(handler) -> None:
 def main(argv=None) -> int:
     _set_all(_hold)
     from .. import interrupts
-    from .main import interrupted, main as cli_main
+    from .main import interrupted
+    from .main import main as cli_main
     try:
         interrupts.install()              # the command line's handlers; a signal held so far ends here
         if _held:

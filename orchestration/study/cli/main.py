@@ -94,7 +94,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = command("run", "run a system through its FMUs (default: the Section V scenario)")
     _system(run)
-    run.add_argument("--t-end", type=float, metavar="S", help="stop time [s] (default: the system's, 45 s for Section V)")
+    run.add_argument("--t-end", type=float, metavar="S",
+                     help="stop time [s] (default: the system's, 45 s for Section V)")
     run.add_argument("--noise", action="store_true", help="sensor noise on (10 cm, 5 deg)")
     run.add_argument("--seed", type=int, help="noise seed (default 0)")
     run.add_argument("--coupling", choices=("sampled", "jacobi"), default="sampled")

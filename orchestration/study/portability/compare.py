@@ -29,16 +29,6 @@ ENGINES = ("sampled", "jacobi", "libcosim", "ecos", "fmpy-ssp")
 ENGINE_TIMEOUT_S = 900
 
 
-def add_arguments(parser) -> None:
-    parser.add_argument("system", nargs="?", help="SSP file or folder (default: the built-in Section V system)")
-    parser.add_argument("--out", type=Path, help="output folder (default: results/compare-<time>)")
-    parser.add_argument("--t-end", type=float, help="stop time [s] (default: the system's)")
-    parser.add_argument("--engines", default=",".join(ENGINES),
-                        help=f"comma-separated subset of {', '.join(ENGINES)} (default: all installed)")
-    parser.add_argument("--fmu-dir", type=Path, default=DEFAULT_FMU_DIR,
-                        help=f"where the FMUs are (built there if missing or out of date; default {DEFAULT_FMU_DIR})")
-
-
 def why_unavailable(engine: str) -> str:
     """'' if the engine can run here, else why not."""
     if engine == "libcosim" and importlib.util.find_spec("libcosimpy") is None:

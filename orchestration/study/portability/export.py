@@ -172,7 +172,7 @@ def export_bundle(system: System, out_dir, library: FmuLibrary | None = None, co
     decl = {comp: {name: (*kt, facts.units[comp].get(name)) for name, kt in d.items()}
             for comp, d in _connectors(system, variables, connectors).items()}
     names: dict = {}
-    for comp, path in paths.items():
+    for path in paths.values():
         name = safe_name(path.stem, "fmu") + ".fmu"
         other = names.setdefault(name, path)
         if other.resolve() != path.resolve():

@@ -18,7 +18,8 @@ OFF_PATH_RMS_M = 1.0
 #: Percentiles of the Monte-Carlo bands over time.
 BAND_PERCENTILES = (5, 50, 95)
 
-METRICS = ("position_error_rms_second_half_m", "position_error_final_m", "settle_time_s", "heading_error_rms_second_half_deg",
+METRICS = ("position_error_rms_second_half_m", "position_error_final_m", "settle_time_s",
+           "heading_error_rms_second_half_deg",
            "steering_error_rms_second_half_deg", "heading_error_final_deg", "steering_error_final_deg")
 
 
@@ -148,7 +149,8 @@ def radius(metrics: dict, plan, baseline_clean: dict) -> dict:
 
 
 def _short(m):
-    return {k: m.get(k) for k in ("status", "position_error_rms_second_half_m", "position_error_final_m", "settle_time_s",
+    return {k: m.get(k) for k in ("status", "position_error_rms_second_half_m", "position_error_final_m",
+                                  "settle_time_s",
                                   "heading_error_final_deg", "error")}
 
 
@@ -156,7 +158,7 @@ def theta(baseline_clean: dict) -> dict:
     """Theta_hat at the end of the clean run against the plant's true Theta."""
     true = list(RobotParameters().Theta)
     final = baseline_clean.get("theta_hat_final")
-    rel = None if not final else [abs(f - t) / t for f, t in zip(final, true)]
+    rel = None if not final else [abs(f - t) / t for f, t in zip(final, true, strict=True)]
     return {"true": true, "final": final, "relative_error": rel,
             "max_relative_error": None if rel is None else max(rel)}
 

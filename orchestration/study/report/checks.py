@@ -31,7 +31,8 @@ def _matrix(m):
 
 
 def _dM(phi, theta, eta_a, h=DIFF_STEP):
-    return (_matrix(dynamics.mass_matrix(phi + h, theta, eta_a)) - _matrix(dynamics.mass_matrix(phi - h, theta, eta_a))) / (2 * h)
+    up, down = dynamics.mass_matrix(phi + h, theta, eta_a), dynamics.mass_matrix(phi - h, theta, eta_a)
+    return (_matrix(up) - _matrix(down)) / (2 * h)
 
 
 def lemma1(robot=None, points: int = 721) -> dict:
@@ -78,7 +79,7 @@ def lyapunov(n: int = 500, seed: int = 40, robot=None) -> dict:
         u = rng.uniform(-5, 5, 2)
         yc, uc, uc_dot = rng.uniform(-1, 1, 2) + (y1, phi), rng.uniform(-5, 5, 2), rng.uniform(-5, 5, 2)
         for name, v in zip(("varphi_3", "phi", "u1", "u2", "y_c1", "y_c2", "u_c1", "u_c2", "u_c1_dot", "u_c2_dot"),
-                           (y1, phi, *u, *yc, *uc, *uc_dot)):
+                           (y1, phi, *u, *yc, *uc, *uc_dot), strict=True):
             setattr(ctrl, name, float(v))
         ctrl.t_c = 0.0                                  # the segment starts at the block's time 0
         ctrl.evaluate()

@@ -11,7 +11,7 @@ import numpy as np  # noqa: E402
 
 from ...components.fuzzy import FuzzyEngine  # noqa: E402
 from ...components.robot import RobotParameters  # noqa: E402
-from ..section_v.figures import ERROR_LABELS, decades, save  # noqa: E402
+from ..section_v.figures import ERROR_LABELS, save  # noqa: E402
 from ..section_v.metrics import fresh  # noqa: E402
 from ..section_v.scenario import COMPENSATOR, CONTROLLER, ROLES  # noqa: E402
 from .analysis import errors_of  # noqa: E402
@@ -34,10 +34,10 @@ def memberships(rb, path):
     """Fig. 5: the membership functions of every input and output of the rule base."""
     variables = [rb.column, rb.row, rb.block, *rb.outputs]
     fig, axes = plt.subplots(len(variables), 1, figsize=(7.0, 2.0 * len(variables)))
-    for ax, var in zip(axes, variables):
+    for ax, var in zip(axes, variables, strict=True):
         scale, unit = _display(var)
         grid = np.linspace(var.lo, var.hi, 1201)
-        for label, curve in zip(var.labels, var.curves(grid)):
+        for label, curve in zip(var.labels, var.curves(grid), strict=True):
             ax.plot(grid * scale, curve, lw=1.4, label=label)
             peak = grid[np.argmax(curve)] * scale
             ax.text(peak, 1.04, label, ha="center", fontsize=7)
@@ -109,7 +109,8 @@ def errors(clean, noisy, noisy_title, path):
     """Fig. 7: signed errors (eq. 35), clean and noisy overlaid."""
     ec, en = errors_of(clean), errors_of(noisy)
     fig, axes = plt.subplots(4, 1, figsize=(7.5, 8.5), sharex=True)
-    for ax, (key, scale) in zip(axes, (("x", 1.0), ("y", 1.0), ("theta", 180 / np.pi), ("phi", 180 / np.pi))):
+    rows = (("x", 1.0), ("y", 1.0), ("theta", 180 / np.pi), ("phi", 180 / np.pi))
+    for ax, (key, scale) in zip(axes, rows, strict=True):
         if en is not None:
             ax.plot(en["time"], en[key] * scale, lw=1.0, color="tab:orange", label=noisy_title)
         ax.plot(ec["time"], ec[key] * scale, lw=1.4, color="tab:blue", label="no noise")
@@ -128,7 +129,7 @@ def log_errors(clean, noisy, noisy_title, path):
     fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.0), sharex=True)
     rows = (("position", 1.0, "|position error| [m]"), ("theta", 180 / np.pi, "|theta_d - theta| [deg]"),
             ("phi", 180 / np.pi, "|phi_d - phi| [deg]"))
-    for ax, (key, scale, label) in zip(axes, rows):
+    for ax, (key, scale, label) in zip(axes, rows, strict=True):
         if en is not None:
             ax.semilogy(en["time"], np.maximum(np.abs(en[key]) * scale, 1e-9), lw=1.0, color="tab:orange",
                         label=noisy_title)
@@ -147,7 +148,7 @@ def internals(clean, path, title):
     names = ("eta_a^2 I_1", "I_2", "I_3", "I_m")
     fig, axes = plt.subplots(4, 2, figsize=(10.0, 9.0), sharex=True)
     t = clean["time"]
-    for i, (col, name) in enumerate(zip(ROLES["theta_hat"], names)):
+    for i, (col, name) in enumerate(zip(ROLES["theta_hat"], names, strict=True)):
         ax = axes[i, 0]
         ax.plot(t, clean[col], lw=1.3, label=f"Theta_hat{i + 1}")
         ax.axhline(true[i], color="k", ls="--", lw=1.0, label=f"true {name} = {true[i]:.4g}")
@@ -174,10 +175,11 @@ def ablations(table, series, plan, path):
     x = np.arange(len(names))
     clean = [(table[n]["clean"] or {}).get("position_error_rms_second_half_m") for n in names]
     noisy = [table[n]["noisy_median_rms_m"] for n in names]
-    for off, vals, label, color in ((-0.2, clean, "no noise", "tab:blue"), (0.2, noisy, "noise (median)", "tab:orange")):
+    bars = ((-0.2, clean, "no noise", "tab:blue"), (0.2, noisy, "noise (median)", "tab:orange"))
+    for off, vals, label, color in bars:
         h = [v if v is not None else np.nan for v in vals]
         ax.bar(x + off, h, 0.4, label=label, color=color)
-        for xi, v in zip(x + off, vals):
+        for xi, v in zip(x + off, vals, strict=True):
             if v is None:
                 ax.text(xi, 0.03, "failed", rotation=90, ha="center", va="bottom", fontsize=8, color="tab:red",
                         transform=ax.get_xaxis_transform())

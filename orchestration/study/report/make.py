@@ -18,19 +18,19 @@ from ...components.fuzzy import load_rule_base
 from ...components.planner import parse_waypoints
 from ..errors import BadUsageError
 from ..outputs import results_folder, write_json, write_text
-from ..section_v.run import check_duration
-from ..sweeps.cluster import WORKER_TIMEOUT_S, check_worker_options, note
 from ..section_v.figures import noise_text
 from ..section_v.models import defaults
+from ..section_v.run import check_duration
 from ..section_v.scenario import COMPENSATOR, section_v_system
-from . import analysis
-from . import figures
+from ..sweeps.cluster import WORKER_TIMEOUT_S, check_worker_options, note
+from . import analysis, figures
 from .checks import all_checks
 from .claims import evaluate
 from .html import page
 from .plan import DEFAULT_SEEDS, make_plan
 from .rules import RULE_VARIANTS, max_compensation, rule_text, write_variants
 from .runs import execute_plan
+
 
 def build_numbers(plan, results, settings, checks) -> dict:
     """Every number of the report (what report.json holds, claims included)."""

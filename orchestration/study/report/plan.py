@@ -104,7 +104,7 @@ def make_plan(seeds: int = DEFAULT_SEEDS, nominal_a: float = 0.3) -> list:
                                    DETAIL_INTERVAL if detail else COARSE_INTERVAL,
                                    DETAIL_COLUMNS if detail else TRACKING_COLUMNS,
                                    {"variant": name, "noise": True, "seed": seed}))
-    for seed, factor in zip(evaluation_seeds(seeds), mass_factors(seeds)):
+    for seed, factor in zip(evaluation_seeds(seeds), mass_factors(seeds), strict=True):
         plan.append(PlannedRun(f"montecarlo/seed{seed}", "montecarlo", {**noise(seed), "plant_mass_scale": factor},
                                labels={"seed": seed, "mass_factor": factor}))
     for factor in RADIUS_FACTORS:

@@ -27,7 +27,7 @@ class AnalysisRecorder:
     def __init__(self, names, outputs, every: int, roles: dict, max_rows: int = MAX_ROWS):
         self.every = every
         wanted = set(role_columns(roles))
-        self._where = [(i, p, f"{n}.{v}") for i, (n, outs) in enumerate(zip(names, outputs))
+        self._where = [(i, p, f"{n}.{v}") for i, (n, outs) in enumerate(zip(names, outputs, strict=True))
                        for p, v in enumerate(outs) if f"{n}.{v}" in wanted]
         self.columns = ["time"] + [c for _, _, c in self._where]
         self._data = [array("d") for _ in self.columns]
@@ -70,5 +70,5 @@ class AnalysisRecorder:
         cols = [np.frombuffer(col, dtype=float) for col in self._data]
         if self._last is not None:
             t, vals = self._last
-            cols = [np.append(col, v) for col, v in zip(cols, [t, *vals])]
-        return {name: np.array(col) for name, col in zip(self.columns, cols)}
+            cols = [np.append(col, v) for col, v in zip(cols, [t, *vals], strict=True)]
+        return {name: np.array(col) for name, col in zip(self.columns, cols, strict=True)}

@@ -35,8 +35,16 @@ from .analysis_recorder import AnalysisRecorder
 from .figures import error_figure, noise_text, trajectory_figure
 from .metrics import summarize
 from .models import KINDS, check_parameters, defaults, in_process_slave
-from .scenario import (BUILT_FMUS, COMPENSATOR, DEFAULT_RECORD_INTERVAL, MAX_SIMULATED_S, ROLES,
-                       WAYPOINTS_COMPONENT, needs_built_fmus, with_built_fmus)
+from .scenario import (
+    BUILT_FMUS,
+    COMPENSATOR,
+    DEFAULT_RECORD_INTERVAL,
+    MAX_SIMULATED_S,
+    ROLES,
+    WAYPOINTS_COMPONENT,
+    needs_built_fmus,
+    with_built_fmus,
+)
 
 #: Files a run writes into its results folder (an earlier run's are replaced or removed).
 RESULT_FILES = ("results.csv", "columns.csv", "summary.json", "parameters.json", SSD_NAME,
@@ -165,7 +173,7 @@ def column_table(system, execution, fmus: dict) -> str:
         return '"' + text.replace('"', '""') + '"' if any(ch in text for ch in ',"\n') else text
     lines = ["column,unit,description", "time,s,simulated time"]
     kinds = {c.name: c.kind for c in system.components}
-    for name, outputs in zip(execution.names, execution.outputs):
+    for name, outputs in zip(execution.names, execution.outputs, strict=True):
         for var in outputs:
             if fmus:
                 v = fmus[name].variables.get(var)

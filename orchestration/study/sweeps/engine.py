@@ -13,7 +13,6 @@ import os
 import shutil
 import time
 from datetime import datetime
-from pathlib import Path
 
 from ..errors import BadUsageError
 from ..outputs import results_folder, write_json, write_text
@@ -136,7 +135,7 @@ def _sweep_owned(spec, out_dir, scheduler, workers, fmu_dir, resume, progress, v
             shared = SharedBundle(client, bundle, worker_timeout)
             tag = digest[:10] + "-" + os.urandom(4).hex()
             points = {p.index: p for p in todo}
-            tasks = dict(zip((p.index for p in todo), make_tasks(spec, base, todo)))
+            tasks = dict(zip((p.index for p in todo), make_tasks(spec, base, todo), strict=True))
             attempts: dict = {}
             used: dict = {}
 

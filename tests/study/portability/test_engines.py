@@ -8,9 +8,9 @@ instances do not share pythonfmu's module cache with the ones of this process.
 import numpy as np
 import pytest
 
-from triwheel.study.section_v.run import run_system
-from triwheel.study.section_v.models import in_process_slave
 from triwheel.core.ssp import read_system
+from triwheel.study.section_v.models import in_process_slave
+from triwheel.study.section_v.run import run_system
 
 from ...system_packages import require
 from .conftest import T_COMPARE, load_csv, run_engine

@@ -7,7 +7,6 @@ from xml.etree import ElementTree as ET
 import pytest
 from fmpy.ssp.ssd import read_ssd
 
-from triwheel.study.section_v.scenario import section_v_system
 from triwheel.core.osp import OSP_NS
 from triwheel.core.ssp import NS, read_system
 from triwheel.study.cli.main import main
@@ -53,7 +52,7 @@ def test_osp_system_structure_has_the_same_system(soft_bundle):
     sims = {s.get("name"): s for s in root.findall("o:Simulators/o:Simulator", ns)}
     assert {n: float(s.get("stepSize")) for n, s in sims.items()} == {
         "KinematicCompensator": 0.1, "DynamicController": 0.01, "Plant": 0.001}
-    for name, sim in sims.items():
+    for sim in sims.values():
         assert (soft_bundle.out_dir / sim.get("source")).is_file()
     init = sims["DynamicController"].find("o:InitialValues/o:InitialValue", ns)
     assert init.get("variable") == "K_s2" and init.find("o:Real", ns).get("value") == "5.0"
@@ -79,7 +78,8 @@ def test_export_command(section_v_fmus, fmu_dir, tmp_path, capsys):
                  "DynamicController.K_s9=5"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     # one line, no traceback (lines before it can only be "triwheel: built ..." if the sources changed)
-    assert err[-1].startswith("triwheel: error: --set 'DynamicController.K_s9=5': DynamicController has no parameter 'K_s9'")
+    assert err[-1].startswith("triwheel: error: --set 'DynamicController.K_s9=5': DynamicController has no "
+                              "parameter 'K_s9'")
     assert not any("Traceback" in line for line in err)
 
 

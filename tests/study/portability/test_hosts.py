@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from triwheel.study.portability import hostenv
-from triwheel.study.cli.main import main
 from triwheel.core import Component
+from triwheel.study.cli.main import main
+from triwheel.study.portability import hostenv
 from triwheel.study.section_v.models import in_process_slave
 
 from ...system_packages import require

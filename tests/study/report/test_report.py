@@ -16,15 +16,15 @@ import pytest
 
 from triwheel.components import dynamics
 from triwheel.components.fuzzy import FuzzyEngine, load_rule_base
+from triwheel.study.cli.main import main
 from triwheel.study.report import checks as report_checks
 from triwheel.study.report import make as report
 from triwheel.study.report import plan as report_plan
-from triwheel.study.cli.main import main
-from triwheel.study.section_v.metrics import tracking_errors
-from triwheel.study.section_v.figures import noise_text
 from triwheel.study.report.claims import NOISY_MEDIAN_M, NOISY_P95_M, evaluate
 from triwheel.study.report.html import SECTIONS
 from triwheel.study.report.rules import dumps, max_compensation, rule_text, write_variants
+from triwheel.study.section_v.figures import noise_text
+from triwheel.study.section_v.metrics import tracking_errors
 from triwheel.study.section_v.scenario import ROLES
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -88,7 +88,7 @@ def test_report_json_holds_computed_numbers_and_claims(small_report):
     # the Monte-Carlo bands come from the runs' series: 2 s at the 10 Hz samples = 21 points
     bands = numbers["montecarlo"]["bands"]
     assert bands["runs"] == 2 and len(bands["time"]) == 21
-    assert all(lo <= mid <= hi for lo, mid, hi in zip(bands["p5"], bands["p50"], bands["p95"]))
+    assert all(lo <= mid <= hi for lo, mid, hi in zip(bands["p5"], bands["p50"], bands["p95"], strict=True))
     # the 0.5 x mass cell with K_s2 = 10 diverges (I_m = 0.045 < T K_s2 / 2 = 0.05), 1.0 x runs to the end
     cells = {c["mass_factor"]: c for c in numbers["stability"]["cells"]}
     assert not cells[0.5]["stable"] and cells[0.5]["status"] == "failed" and cells[1.0]["status"] == "ok"

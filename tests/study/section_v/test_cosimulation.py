@@ -5,9 +5,9 @@ import zipfile
 
 import pytest
 
+from triwheel.study.cli.main import main
 from triwheel.study.section_v.run import run_system
 from triwheel.study.section_v.scenario import section_v_system, with_built_fmus
-from triwheel.study.cli.main import main
 
 pytestmark = pytest.mark.fmu
 

@@ -6,13 +6,13 @@ import sys
 
 import numpy as np
 
-from triwheel.study.section_v.run import run_system
-from triwheel.study.section_v.scenario import section_v_system
 from triwheel.core import recorder as recorder_module
-from triwheel.study.section_v import analysis_recorder
-from triwheel.study.section_v.analysis_recorder import AnalysisRecorder
 from triwheel.study.cli.main import main
 from triwheel.study.outputs import write_json
+from triwheel.study.section_v import analysis_recorder
+from triwheel.study.section_v.analysis_recorder import AnalysisRecorder
+from triwheel.study.section_v.run import run_system
+from triwheel.study.section_v.scenario import section_v_system
 from triwheel.study.sweeps.spec import MAX_RUNS
 
 RUN = ["run", "--in-process", "--t-end", "0.5", "--no-progress"]
@@ -23,7 +23,7 @@ def test_a_huge_start_position_notes_the_figures_and_keeps_the_status(tmp_path, 
     assert "Traceback" not in capsys.readouterr().err
     summary = _strict_json((tmp_path / "summary.json").read_text())
     assert summary["status"] == "ok" and summary["analysis_error"].startswith("figures: OverflowError")
-    assert summary["position_error_rms_second_half_m"] is None           # the RMS of 1e308 overflows: null, not Infinity
+    assert summary["position_error_rms_second_half_m"] is None       # the RMS of 1e308 overflows: null, not Infinity
 
 
 def _strict_json(text):

@@ -10,6 +10,7 @@ import pytest
 
 from triwheel.study.section_v.run import run_system
 from triwheel.study.section_v.scenario import section_v_system
+
 from .test_in_process import read_columns
 
 #: Evaluation-set seeds: never used to choose the membership functions.
@@ -52,7 +53,7 @@ def test_noisy_runs_track_within_the_targets(noisy_runs):
 
 
 def test_no_seed_sets_off_the_wrong_way(noisy_runs):
-    for seed, run in zip(SEEDS, noisy_runs):
+    for seed, run in zip(SEEDS, noisy_runs, strict=True):
         data = read_columns(run.out_dir / "results.csv", ("time", "Plant.theta"))
         start = data["time"] <= START_WINDOW_S
         assert np.degrees(data["Plant.theta"][start]).min() > WRONG_WAY_THETA_DEG, f"seed {seed} turned clockwise"

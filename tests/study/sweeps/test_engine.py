@@ -16,10 +16,9 @@ import time
 
 import pytest
 
-from triwheel.study.section_v.scenario import with_built_fmus
-
-from triwheel.study.section_v.run import run_system
 from triwheel.study.cli.main import main
+from triwheel.study.section_v.run import run_system
+from triwheel.study.section_v.scenario import with_built_fmus
 from triwheel.study.sweeps.engine import run_sweep
 from triwheel.study.sweeps.spec import read_spec
 from triwheel.study.sweeps.table import flatten, is_timing, read_csv, read_journal
@@ -69,8 +68,9 @@ def test_local_cluster_table_is_complete_ordered_and_equals_serial_runs(local_sw
     assert all(r["status"] == "ok" and r["error"] == "" for r in rows)
     # the same runs done one after the other in this process, without Dask: equal, to the last bit
     spec = read_spec(spec_file)
-    for point, row in zip(spec.points, rows):
-        serial = run_system(with_built_fmus(spec.system_for(point), fmu_dir), tmp_path / str(point.index), t_end=spec.t_end).summary
+    for point, row in zip(spec.points, rows, strict=True):
+        serial = run_system(with_built_fmus(spec.system_for(point), fmu_dir), tmp_path / str(point.index),
+                            t_end=spec.t_end).summary
         for key, value in flatten(serial).items():
             if not is_timing(key) and key not in ("status", "error"):
                 text = "" if value is None else ("true" if value is True else "false" if value is False

@@ -14,7 +14,6 @@ from triwheel.study.sweeps.spec import builtin_specs, parse_spec, read_spec
 from triwheel.study.sweeps.table import JOURNAL, Table, csv_text, read_csv, read_journal
 
 
-
 def _spec(axes, sweep=None, fixed=None):
     doc = {"sweep": {"t_end": 1.0, **(sweep or {})}, "axes": axes}
     if fixed is not None:
@@ -156,7 +155,8 @@ def test_malformed_spec_through_the_cli_exits_2_with_one_line(tmp_path, capsys):
     assert main(["sweep", "montecarlo", "--workers", "0", "--no-progress"]) == 2
     assert "--workers 0: must be a whole number >= 1" in capsys.readouterr().err
     for bad in ("0", "-5", "inf", "nan"):
-        assert main(["sweep", "montecarlo", "--worker-timeout", bad, "--out", str(tmp_path / "w"), "--no-progress"]) == 2
+        assert main(["sweep", "montecarlo", "--worker-timeout", bad, "--out", str(tmp_path / "w"),
+                     "--no-progress"]) == 2
         assert f"--worker-timeout {float(bad):g}: must be a positive number of seconds" in capsys.readouterr().err
     assert not (tmp_path / "w").exists()
     assert main(["sweep", "nosuchspec", "--no-progress"]) == 2

@@ -237,7 +237,8 @@ def run_fmpy_ssp(system_path: Path, info: dict, K: int, every: int, writer_for, 
         reached = t0 + used * step
         finite = used > 0 and all(math.isfinite(float(rows[c][used - 1])) for c in columns)
         if used < wanted or not finite:
-            status, error = "failed", f"the run ended at t = {reached:.6g} s" + ("" if finite else " (non-finite values)")
+            status = "failed"
+            error = f"the run ended at t = {reached:.6g} s" + ("" if finite else " (non-finite values)")
     return {"engine": "fmpy-ssp", "package": f"fmpy {version('fmpy')}", "status": status, "error": error,
             "t_reached_s": reached, "wall_time_s": wall, "step_s": step,
             "steps_past_stop": max(0, len(rows) - round(K * h / step)) if rows is not None else 0}

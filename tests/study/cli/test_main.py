@@ -52,3 +52,41 @@ def test_unwritable_output_directory(tmp_path, capsys):
     blocker.write_text("")
     code = main(["run", "--in-process", "--t-end", "1", "--out", str(blocker / "sub"), "--no-progress"])
     assert code == 2 and "cannot be created: Not a directory" in capsys.readouterr().err
+
+
+def test_version_is_the_package_metadata(capsys):
+    from importlib.metadata import version
+
+    import triwheel
+    with pytest.raises(SystemExit) as info:
+        _parse(["--version"])
+    assert info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"triwheel {triwheel.__version__}"
+    assert triwheel.__version__ == version("triwheel")
+
+
+def _parse(argv):
+    from triwheel.study.cli.main import build_parser
+    return build_parser().parse_args(argv)
+
+
+def test_python_m_triwheel_is_the_command_and_help_loads_no_heavy_library():
+    import subprocess
+    import sys
+    code = ("import runpy, sys; sys.argv = ['triwheel', '--help']\n"
+            "try:\n    runpy.run_module('triwheel', run_name='__main__')\n"
+            "except SystemExit as exc:\n    code = exc.code\n"
+            "heavy = sorted({m.split('.')[0] for m in sys.modules}\n"
+            "               & {'numpy', 'scipy', 'matplotlib', 'dask', 'fmpy'})\n"
+            "print('HEAVY', heavy, 'CODE', code)\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert "usage: triwheel" in proc.stdout and "exit codes:" in proc.stdout
+    assert "HEAVY [] CODE 0" in proc.stdout, proc.stdout[-500:] + proc.stderr[-500:]
+    proc = subprocess.run([sys.executable, "-m", "triwheel", "--version"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and proc.stdout.startswith("triwheel ")
+
+
+def test_errors_go_to_stderr_and_the_result_to_stdout(tmp_path, capsys):
+    assert main(["run", "--in-process", "--t-end", "-1", "--out", str(tmp_path / "r")]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.startswith("triwheel: error: --t-end -1.0")
