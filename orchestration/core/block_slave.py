@@ -10,13 +10,18 @@ The model is a *block*: an object whose inputs and outputs are plain float attri
 Outputs are evaluated lazily, when read, exactly as an FMU wrapper around the same block does.
 """
 
+from collections.abc import Callable, Sequence
 from operator import attrgetter
+from typing import Any
 
 from .errors import BadSystemError
 from .slave import Capabilities
 
+#: Reads some float attributes of a block, in order.
+Reader = Callable[[Any], list[float]]
 
-def attribute_reader(names):
+
+def attribute_reader(names: Sequence[str]) -> Reader:
     """A function returning ``[getattr(block, n) for n in names]``, the loop done in C (``attrgetter``)."""
     if not names:
         return lambda block: []
@@ -30,17 +35,18 @@ def attribute_reader(names):
 class BlockSlave:
     """One block (see the module docstring) as a slave; ``step_invariant`` as the block declares."""
 
-    def __init__(self, name: str, block, step_invariant: bool = True):
+    def __init__(self, name: str, block: Any, step_invariant: bool = True):
         self.name, self.block = name, block
         self.input_names = tuple(block.inputs)
         self.output_names = tuple(block.outputs)
         self.dependencies = {o: tuple(block.dependencies[o]) for o in self.output_names}
         self.capabilities = Capabilities(step_invariant=step_invariant, partial_inputs=True)
-        self._in, self._read = (), attribute_reader(self.output_names)
-        self._some = {}
+        self._in: tuple[str, ...] = ()
+        self._read = attribute_reader(self.output_names)
+        self._some: dict[tuple[int, ...], tuple[str, ...]] = {}
         self._vars = vars(block)               # inputs are plain attributes: set them in one dict update
 
-    def bind(self, inputs, outputs) -> None:
+    def bind(self, inputs: Sequence[str], outputs: Sequence[str]) -> None:
         for names, known, what in ((inputs, self.input_names, "input"), (outputs, self.output_names, "output")):
             for n in names:
                 if n not in known:
@@ -51,17 +57,17 @@ class BlockSlave:
     def initialize(self, start_time: float) -> None:
         self.block.start(start_time)
 
-    def set_inputs(self, values) -> None:
+    def set_inputs(self, values: Sequence[float]) -> None:
         self._vars.update(zip(self._in, values, strict=True))
 
-    def set_some_inputs(self, positions, values) -> None:
+    def set_some_inputs(self, positions: tuple[int, ...], values: Sequence[float]) -> None:
         """Set the bound inputs at ``positions`` (indices into the ``bind`` order) only."""
         names = self._some.get(positions)
         if names is None:
             names = self._some[positions] = tuple(self._in[j] for j in positions)
         self._vars.update(zip(names, values, strict=True))
 
-    def get_outputs(self) -> list:
+    def get_outputs(self) -> list[float]:
         block = self.block
         block.evaluate()
         return self._read(block)

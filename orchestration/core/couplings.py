@@ -15,10 +15,13 @@ steps (libcosim's fixed-step algorithm): one step of delay per direct-feedthroug
 """
 
 import itertools
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple, NoReturn
 
 from .errors import BadSystemError
 from .slave import depends_on_inputs
+
+if TYPE_CHECKING:
+    from .wiring import Picker, Wiring
 
 
 class Feed(NamedTuple):
@@ -31,10 +34,10 @@ class Feed(NamedTuple):
     """
 
     slave: int
-    moves: tuple              # (group index, source slave, picker) of the groups that move
+    moves: tuple[tuple[int, int, "Picker"], ...]   # (group index, source slave, picker) of the moving groups
     setter: str | None
-    positions: tuple | None
-    sent: tuple
+    positions: tuple[int, ...] | None
+    sent: tuple[int, ...]
     alone: int | None
 
 
@@ -42,9 +45,9 @@ class TickPlan(NamedTuple):
     """What one tick does: read ``read_first`` (end-of-step values), then the feeds in order,
     then the ``due`` slaves step (in that order)."""
 
-    due: tuple
-    read_first: tuple
-    feeds: tuple
+    due: tuple[int, ...]
+    read_first: tuple[int, ...]
+    feeds: tuple[Feed, ...]
 
 
 class Coupling:
@@ -52,7 +55,7 @@ class Coupling:
 
     name = ""
 
-    def __init__(self, wiring):
+    def __init__(self, wiring: "Wiring"):
         self.wiring = wiring
         n = len(wiring.slaves)
         self.order = self.visiting_order()
@@ -62,13 +65,13 @@ class Coupling:
         #: per slave: read its outputs again after it steps
         self.refresh_after_step = tuple(self.refreshes_after_step(i, rank) for i in range(n))
 
-    def visiting_order(self) -> tuple:
+    def visiting_order(self) -> tuple[int, ...]:
         return tuple(range(len(self.wiring.slaves)))
 
-    def refreshes_after_feed(self, i) -> bool:
+    def refreshes_after_feed(self, i: int) -> bool:
         return False
 
-    def refreshes_after_step(self, i, rank) -> bool:
+    def refreshes_after_step(self, i: int, rank: dict[int, int]) -> bool:
         return True
 
     def reads_first(self) -> bool:
@@ -76,7 +79,7 @@ class Coupling:
         return False
 
     # -- plans ----------------------------------------------------------------------
-    def feed(self, i, k, comm, initial=False) -> Feed:
+    def feed(self, i: int, k: int, comm: list[int], initial: bool = False) -> Feed:
         """Feeding slave i at tick k (``initial``: the exchange before the first tick, every group)."""
         groups = self.wiring.groups[i]
         moves = tuple((g, grp.source, grp.pick) for g, grp in enumerate(groups)
@@ -85,6 +88,7 @@ class Coupling:
         if not groups or (partial and not moves):
             # (a slave that keeps no inputs is set at each of its communication points)
             return Feed(i, moves, None, None, (), None)
+        positions: tuple[int, ...] | None
         if len(moves) == len(groups) or not partial:
             setter, positions, sent = "all", None, tuple(range(len(groups)))
         else:
@@ -92,16 +96,16 @@ class Coupling:
             positions = tuple(itertools.chain.from_iterable(groups[g].positions for g in sent))
         return Feed(i, moves, setter, positions, sent, sent[0] if len(sent) == 1 else None)
 
-    def plan(self, k, comm) -> TickPlan:
+    def plan(self, k: int, comm: list[int]) -> TickPlan:
         """The plan of tick k; the same at every tick of the same phase of lcm(comm)."""
         due = tuple(i for i in self.order if k % comm[i] == 0)
         feeds = tuple(self.feed(i, k, comm) for i in due)
-        first = ()
+        first: tuple[int, ...] = ()
         if self.reads_first():
             first = tuple(dict.fromkeys(src for f in feeds for _, src, _ in f.moves))
         return TickPlan(due, first, feeds)
 
-    def initial_plan(self, comm) -> TickPlan:
+    def initial_plan(self, comm: list[int]) -> TickPlan:
         """Every input set once before the first tick, in visiting order."""
         return TickPlan(self.order, (), tuple(self.feed(i, 0, comm, initial=True) for i in self.order))
 
@@ -111,11 +115,11 @@ class Sampled(Coupling):
 
     name = "sampled"
 
-    def visiting_order(self) -> tuple:
+    def visiting_order(self) -> tuple[int, ...]:
         w = self.wiring
         n = len(w.slaves)
         # s before e when e takes outputs of s that depend directly on the inputs of s
-        before = {e: set() for e in range(n)}
+        before: dict[int, set[int]] = {e: set() for e in range(n)}
         for e, transfers in enumerate(w.transfers):
             for s in {s for s, _ in transfers}:
                 sent = [w.outputs[s][p] for src, p in transfers if src == s]
@@ -123,7 +127,8 @@ class Sampled(Coupling):
                     before[e].add(s)
                 elif s == e and depends_on_inputs(w.slaves[s], sent):
                     self._loop([s])
-        order, placed = [], set()
+        order: list[int] = []
+        placed: set[int] = set()
         while len(order) < n:                      # Kahn's algorithm, ties in system order
             ready = [i for i in range(n) if i not in placed and before[i] <= placed]
             if not ready:
@@ -132,25 +137,26 @@ class Sampled(Coupling):
             placed.add(ready[0])
         return tuple(order)
 
-    def _cycle(self, before, placed):
+    def _cycle(self, before: dict[int, set[int]], placed: set[int]) -> list[int]:
         """One cycle among the slaves not placed (each waits for another that waits ...)."""
         start = min(i for i in before if i not in placed)
-        path, i = [], start
+        path: list[int] = []
+        i = start
         while i not in path:
             path.append(i)
             i = min(j for j in before[i] if j not in placed)
         return path[path.index(i):]
 
-    def _loop(self, cycle):
+    def _loop(self, cycle: list[int]) -> NoReturn:
         names = [self.wiring.names[i] for i in cycle]
         raise BadSystemError("algebraic loop: " + " -> ".join(names + names[:1]) + " (each one's outputs depend "
                              "directly on its inputs): the sampled coupling has no order for it; break it with a "
                              "slave whose outputs do not depend on its inputs, or use the jacobi coupling")
 
-    def refreshes_after_feed(self, i) -> bool:
+    def refreshes_after_feed(self, i: int) -> bool:
         return self.wiring.feedthrough[i]
 
-    def refreshes_after_step(self, i, rank) -> bool:
+    def refreshes_after_step(self, i: int, rank: dict[int, int]) -> bool:
         # a feedthrough slave's end-of-step outputs matter only to consumers visited before it;
         # otherwise the values published at its communication point stay (what observers see)
         return not self.wiring.feedthrough[i] or any(rank[e] < rank[i] for e in self.wiring.consumers[i])

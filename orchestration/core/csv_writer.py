@@ -12,6 +12,7 @@ and it formats on a core of its own while the co-simulation runs. Ctrl-C does no
 import os
 import sys
 from array import array
+from typing import IO, Sequence
 
 #: Written to stdout once the file is complete and closed: the recorder waits for this, not for
 #: the process to exit (~0.6 ms later).
@@ -20,7 +21,7 @@ DONE = b"done\n"
 READ_CHUNK = 1 << 16
 
 
-def format_rows(values, columns: int) -> str:
+def format_rows(values: "array[float]", columns: int) -> str:
     """CSV lines of ``values`` (a flat sequence of floats, ``columns`` per row), shortest round-trip repr.
 
     ``str`` of a list of floats is their shortest round-trip repr in one C call; a row equal
@@ -32,7 +33,7 @@ def format_rows(values, columns: int) -> str:
     return "\n".join(lines) + "\n" if lines else ""
 
 
-def serve(source, sink, columns: int) -> None:
+def serve(source: IO[bytes], sink: IO[str], columns: int) -> None:
     """Copy the header line, then format every complete row read from ``source`` into ``sink``."""
     sink.write(source.readline().decode("utf-8"))
     sink.flush()
@@ -52,7 +53,7 @@ def serve(source, sink, columns: int) -> None:
         raise SystemExit(f"csv_writer: input ended inside a row ({len(pending)} of {row_bytes} bytes)")
 
 
-def main(argv) -> int:
+def main(argv: Sequence[str]) -> int:
     path, columns = argv[1], int(argv[2])
     with open(path, "w", newline="\n") as sink:
         serve(sys.stdin.buffer, sink, columns)

@@ -1,5 +1,6 @@
 """Errors of the co-simulation core: a bad system description, a bad value, failed slaves."""
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 
@@ -24,13 +25,13 @@ class SlaveFailure:
     time: float
     message: str
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         # a slave's own message often starts with its name already: say it once
         prefix = f"{self.component}: "
         if self.message.startswith(prefix):
             object.__setattr__(self, "message", self.message[len(prefix):])
 
-    def __str__(self):
+    def __str__(self) -> str:
         return f"{self.component}: {self.call} failed at t = {self.time:.6g} s: {self.message}"
 
 
@@ -47,7 +48,7 @@ class SimulationError(CosimError, RuntimeError):
         self.component, self.call, self.time, self.detail = first.component, first.call, first.time, first.message
 
     @classmethod
-    def of(cls, failures) -> "SimulationError":
+    def of(cls, failures: Iterable[SlaveFailure]) -> "SimulationError":
         """One error reporting every failure in ``failures`` (at least one)."""
         first, *rest = failures
         return cls(first.component, first.call, first.time, first.message, *rest)

@@ -9,15 +9,29 @@ shows observers the published outputs. Observers only read.
 
 import itertools
 import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from math import isfinite
 from time import perf_counter, process_time
+from typing import Any, Protocol
 
-from .couplings import COUPLINGS
-from .errors import BadSystemError, SimulationError
+from .couplings import COUPLINGS, TickPlan
+from .errors import BadSystemError, SimulationError, SlaveFailure
 from .slave import CRITICAL
-from .system import whole_steps
+from .system import System, whole_steps
 from .wiring import Wiring
+
+
+class Observer(Protocol):
+    """Sees the published outputs every ``every`` ticks (read only)."""
+
+    every: int
+
+    def observe(self, k: int, t: float, values: list[list[float]]) -> None: ...
+
+
+#: progress(tick reached, stop tick)
+Progress = Callable[[int, int], None]
 
 
 @dataclass
@@ -25,10 +39,10 @@ class RunStats:
     """What a run did: ticks reached, steps and seconds inside each slave, wall time."""
 
     ticks: int
-    steps: dict              # own steps of each slave (of its declared step size)
-    component_time_s: dict   # seconds spent inside each slave's calls
+    steps: dict[str, int]              # own steps of each slave (of its declared step size)
+    component_time_s: dict[str, float]  # seconds spent inside each slave's calls
     wall_time_s: float
-    do_step_calls: dict      # doStep calls (fewer than steps where steps were merged)
+    do_step_calls: dict[str, int]      # doStep calls (fewer than steps where steps were merged)
     cpu_time_s: float        # CPU seconds of this process over the run (less noisy than wall time)
 
 
@@ -42,7 +56,7 @@ class Execution:
     ``capabilities.step_invariant`` are merged, so results stay bit-identical.
     """
 
-    def __init__(self, system, slaves: dict, coupling: str = "sampled", coalesce: bool = True):
+    def __init__(self, system: System, slaves: Mapping[str, Any], coupling: str = "sampled", coalesce: bool = True):
         if coupling not in COUPLINGS:
             raise BadSystemError(f"coupling {coupling!r} is not one of {', '.join(COUPLINGS)}")
         self.system, self.coalesce = system, coalesce
@@ -52,13 +66,16 @@ class Execution:
         self.names, self.slaves, self.outputs = self.wiring.names, self.wiring.slaves, self.wiring.outputs
         self.factors = [factors[n] for n in self.names]
         n = len(self.slaves)
-        self.values = [None] * n
+        self.values: list[list[float]] = [[] for _ in range(n)]
         self._stale = [True] * n
-        self._held = [[()] * len(g) for g in self.wiring.groups]   # per end slave: the values of each group
+        # per end slave: the values of each group
+        self._held: list[list[tuple[float, ...]]] = [[()] * len(g) for g in self.wiring.groups]
         self.steps, self.calls, self.busy = [0] * n, [0] * n, [0.0] * n
-        self.stats = None
+        self.stats: RunStats | None = None
+        self.comm: list[int] = []
+        self._k = 0
 
-    def communication_factors(self, record_every=None, total=None) -> list:
+    def communication_factors(self, record_every: int | None = None, total: int | None = None) -> list[int]:
         """Each slave's step in base ticks: its own factor, or the merged one (see the class docstring)."""
         if not self.coalesce:
             return list(self.factors)
@@ -75,7 +92,7 @@ class Execution:
         return out
 
     # -- one slave call, timed and with errors named ---------------------------
-    def _call(self, i, what, t, fn, *args):
+    def _call(self, i: int, what: str, t: float, fn: Callable[..., Any], *args: Any) -> Any:
         t0 = perf_counter()
         try:
             out = fn(*args)
@@ -86,16 +103,16 @@ class Execution:
         self.busy[i] += perf_counter() - t0
         return out
 
-    def _fetcher(self):
+    def _fetcher(self) -> Callable[[int, float], list[float]]:
         """fetch(i, t): get slave i's outputs (they changed since last read), timed, checked and
         published. A closure over the loop's lists: it runs twice per tick."""
         getters = [s.get_outputs for s in self.slaves]
         busy, values, stale, names, clock = self.busy, self.values, self._stale, self.names, perf_counter
 
-        def fetch(i, t):
+        def fetch(i: int, t: float) -> list[float]:
             c0 = clock()
             try:
-                vals = getters[i]()
+                vals: list[float] = getters[i]()
             except SimulationError:
                 raise
             except Exception as exc:  # noqa: BLE001 - every failure of a slave is reported with its name and time
@@ -108,7 +125,7 @@ class Execution:
             return vals
         return fetch
 
-    def _check_finite(self, i, vals, t) -> None:
+    def _check_finite(self, i: int, vals: Sequence[float], t: float) -> None:
         """Raise naming the first connected output that is NaN or infinite (unconnected ones may be anything)."""
         for p in self.wiring.connected[i]:
             if not isfinite(vals[p]):
@@ -130,7 +147,7 @@ class Execution:
                                      f"{self.names[i]} (step {n * h!r} s)")
         return K
 
-    def run(self, t_end: float, observers=(), progress=None) -> RunStats:
+    def run(self, t_end: float, observers: Sequence[Observer] = (), progress: Progress | None = None) -> RunStats:
         """Initialise, then step until t_end (a whole number of base steps).
 
         Each observer has ``every`` (ticks) and ``observe(k, t, values)``; it sees the
@@ -152,12 +169,14 @@ class Execution:
                     self._call(i, "initialize", t0, self.slaves[i].initialize, t0)
                 self._loop(K, comm, record, list(observers), progress)
         finally:
-            per_slave = [dict(zip(self.names, v, strict=True)) for v in (self.steps, self.busy, self.calls)]
-            self.stats = RunStats(self._k, per_slave[0], per_slave[1], perf_counter() - wall0, per_slave[2],
-                                  process_time() - cpu0)
+            names = self.names
+            self.stats = RunStats(self._k, dict(zip(names, self.steps, strict=True)),
+                                  dict(zip(names, self.busy, strict=True)), perf_counter() - wall0,
+                                  dict(zip(names, self.calls, strict=True)), process_time() - cpu0)
         return self.stats
 
-    def _loop(self, K, comm, record, observers, progress) -> None:
+    def _loop(self, K: int, comm: list[int], record: int | None, observers: list[Observer],
+              progress: Progress | None) -> None:
         """The ticks 0 .. K: read, feed, record, step. The hot loop: slave calls are timed inline,
         and an error is named after the call it came from (``doing``)."""
         h, t0 = self.system.base_step, self.system.start_time
@@ -167,7 +186,7 @@ class Execution:
         every = max(1, K // 200)
         stride = math.gcd(*comm, *([record] if record else []))    # no tick in between has work
         period = math.lcm(*comm, *([record] if record else []))    # the plans repeat after it
-        plans = {}
+        plans: dict[int, TickPlan] = {}
         stale, values, held_all, busy = self._stale, self.values, self._held, self.busy
         steps, calls = self.steps, self.calls
         calls_before = list(calls)
@@ -176,18 +195,20 @@ class Execution:
         fetch = self._fetcher()
         steppers = [s.do_step for s in self.slaves]
         set_all = [s.set_inputs for s in self.slaves]
-        set_some = [getattr(s, "set_some_inputs", None) for s in self.slaves]
+        set_some = [getattr(s, "set_some_inputs", _all_inputs_only) for s in self.slaves]
         clock, chain = perf_counter, itertools.chain.from_iterable
         # each slave's outputs as of its last communication point: what a row at t_k shows
         # (a slave that has stepped past t_k has no value for t_k to give)
-        snap = None
-        doing, t, k = None, t0, 0                             # (slave, call) under way, for the error
+        snap: list[list[float]] = []
+        snapped = False
+        doing: tuple[int, str] | None = None
+        t, k = t0, 0                             # (slave, call) under way, for the error
         setting = [(i, "set inputs") for i in range(n)]
         watching = [(obs.every, obs.observe) for obs in observers]
         stepping = [(i, "doStep") for i in range(n)]
         try:
             for k in itertools.chain((0,), range(0, K, stride), (K,)):
-                initial = snap is None      # tick 0 is visited twice: first to set every input, then as a tick
+                initial = not snapped       # tick 0 is visited twice: first to set every input, then as a tick
                 t = t0 + k * h
                 if initial:
                     due, first, feeds = coupling.initial_plan(comm)
@@ -216,7 +237,7 @@ class Execution:
                     if initial or refeed[i]:
                         stale[i] = True
                 if initial:
-                    snap = list(values)
+                    snap, snapped = list(values), True
                     continue
                 if record is not None:
                     for i in due:
@@ -251,7 +272,7 @@ class Execution:
 
     def terminate(self) -> None:
         """Terminate and free every slave; every failure is reported together, after all were tried."""
-        failures = []
+        failures: list[SlaveFailure] = []
         with CRITICAL:
             for i, slave in enumerate(self.slaves):
                 try:
@@ -260,3 +281,8 @@ class Execution:
                     failures.extend(exc.failures)
         if failures:
             raise SimulationError.of(failures)
+
+
+def _all_inputs_only(positions: tuple[int, ...], values: Sequence[float]) -> None:
+    """Stands for set_some_inputs of a slave without partial inputs (the couplings never call it)."""
+    raise BadSystemError("this slave sets all its inputs at once (capabilities.partial_inputs is False)")

@@ -13,9 +13,14 @@ import os
 import stat
 import zipfile
 import zlib
+from collections.abc import Iterable
 from pathlib import Path, PurePosixPath
+from typing import IO
 
 from .errors import BadSystemError
+
+#: A path given as text or as a path object.
+StrPath = str | os.PathLike[str]
 
 try:
     import fcntl
@@ -26,7 +31,7 @@ except ImportError:                 # not POSIX: locks are not taken (the atomic
 _ENCRYPTED = 0x1
 
 
-def read_bounded(path, limit: int, what: str, error: type = BadSystemError) -> bytes:
+def read_bounded(path: StrPath, limit: int, what: str, error: type[Exception] = BadSystemError) -> bytes:
     """The bytes of the file ``path``, at most ``limit`` of them; ``error`` names the file and
     ``what`` it is when it is missing, not a regular file, larger, or unreadable."""
     path = Path(path)
@@ -34,7 +39,7 @@ def read_bounded(path, limit: int, what: str, error: type = BadSystemError) -> b
         if not stat.S_ISREG(path.stat().st_mode):       # a FIFO or a device would block or never end
             raise error(f"{path}: {what} is {'a folder' if path.is_dir() else 'not a regular file'}")
         with path.open("rb") as fh:
-            data = fh.read(limit + 1)
+            data: bytes = fh.read(limit + 1)
     except FileNotFoundError:
         raise error(f"{path}: {what} not found") from None
     except OSError as exc:
@@ -44,7 +49,7 @@ def read_bounded(path, limit: int, what: str, error: type = BadSystemError) -> b
     return data
 
 
-def check_archive(path, label, limit: int, what: str, crc: bool = True) -> None:
+def check_archive(path: StrPath, label: object, limit: int, what: str, crc: bool = True) -> None:
     """Refuse a zip archive that is larger than ``limit`` bytes (the file, and its entries
     uncompressed), not a zip, has an entry outside its extraction folder or an encrypted one, or
     (``crc``) a damaged entry. ``label`` names the archive and ``what`` its kind in messages."""
@@ -67,9 +72,10 @@ def check_archive(path, label, limit: int, what: str, crc: bool = True) -> None:
         raise BadSystemError(f"{label}: damaged {what}: entry {bad!r} fails its CRC check")
 
 
-def check_entries(label, infos, limit: int, what: str) -> None:
+def check_entries(label: object, infos: Iterable[zipfile.ZipInfo], limit: int, what: str) -> None:
     """No entry outside the extraction folder (absolute, ``..``, a drive), none encrypted, and at
     most ``limit`` bytes uncompressed in all."""
+    infos = list(infos)
     for info in infos:
         p = PurePosixPath(info.filename.replace("\\", "/"))
         if p.is_absolute() or ".." in p.parts or (p.parts and ":" in p.parts[0]):
@@ -82,7 +88,7 @@ def check_entries(label, infos, limit: int, what: str) -> None:
                              f"limit of {limit} bytes; refusing to extract")
 
 
-def write_atomically(path, data: bytes | str) -> None:
+def write_atomically(path: StrPath, data: bytes | str) -> None:
     """Write ``data`` to ``path`` through a temporary file beside it and a rename."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
@@ -105,9 +111,9 @@ class LockFile:
 
     ATTEMPTS = 5
 
-    def __init__(self, path):
+    def __init__(self, path: StrPath):
         self.path = Path(path)
-        self._fh = None
+        self._fh: IO[str] | None = None
 
     @property
     def held(self) -> bool:
@@ -158,16 +164,16 @@ class LockFile:
             fcntl.flock(fh, fcntl.LOCK_UN)
         fh.close()
 
-    def __enter__(self):
+    def __enter__(self) -> "LockFile":
         if not self.held:
             self.take(wait=True)
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self.release()
 
 
-def abandoned(path) -> bool:
+def abandoned(path: StrPath) -> bool:
     """True if the lock file ``path`` exists and no process holds it (its holder was killed)."""
     if fcntl is None:
         return False

@@ -1,5 +1,6 @@
 """The system in libcosim's own format, ``OspSystemStructure.xml`` (step sizes, initial values, connections)."""
 
+from typing import Any
 from xml.etree import ElementTree as ET
 
 from .system import System
@@ -9,11 +10,12 @@ OSP_NAME = "OspSystemStructure.xml"
 OSP_NS = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
 
 
-def osp_system_structure(system: System, sources: dict, variables: dict | None = None) -> bytes:
+def osp_system_structure(system: System, sources: dict[str, str],
+                         variables: dict[str, dict[str, Any]] | None = None) -> bytes:
     """``OspSystemStructure.xml`` bytes (libcosim's format) for ``system``; ``sources``: {component: path}."""
     ET.register_namespace("", OSP_NS)
 
-    def sub(parent, tag, text=None, **attrib):
+    def sub(parent: ET.Element, tag: str, text: str | None = None, **attrib: str) -> ET.Element:
         el = ET.SubElement(parent, f"{{{OSP_NS}}}{tag}", attrib)
         if text is not None:
             el.text = text

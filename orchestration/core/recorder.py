@@ -16,11 +16,14 @@ import struct
 import subprocess
 import sys
 from array import array
+from collections.abc import Sequence
 from pathlib import Path
 from time import perf_counter
+from typing import IO, Any
 
 from . import csv_writer
 from .errors import RecordingError
+from .files import StrPath
 
 #: Results are handed to the writer (and so reach the disk) at least this often, in simulated seconds.
 FLUSH_INTERVAL_S = 1.0
@@ -38,25 +41,26 @@ class CsvRecorder:
     known (then the last second is handed over in tenths).
     """
 
-    def __init__(self, path, names, outputs, every: int, base_step: float, writer_process=None, stop_tick=None):
+    def __init__(self, path: StrPath | None, names: Sequence[str], outputs: Sequence[Sequence[str]], every: int,
+                 base_step: float, writer_process: bool | None = None, stop_tick: int | None = None):
         self.path = None if path is None else Path(path)
         self.every = every
         self.columns = ["time"] + [f"{n}.{v}" for n, outs in zip(names, outputs, strict=True) for v in outs]
-        self._flat = []                                   # values not yet handed to the writer, row after row
+        self._flat: list[float] = []                      # values not yet handed to the writer, row after row
         self._rows = 0                                    # rows recorded so far
-        self.last_time = None                             # time of the last row
+        self.last_time: float | None = None               # time of the last row
         self._flush_every = max(1, round(FLUSH_INTERVAL_S / base_step))
         self._final_every = max(1, round(FINAL_FLUSH_INTERVAL_S / base_step))
         self._final_from = None if stop_tick is None else stop_tick - self._flush_every
         self._flushed = 0
-        self._pack = None                                 # struct packing the last block's size
+        self._pack: struct.Struct | None = None           # struct packing the last block's size
         self.busy = 0.0                                   # seconds spent recording in the run (an observer's cost)
         self.wait = 0.0                                   # seconds spent at close, waiting for the file
         header = (",".join(self.columns) + "\n").encode("utf-8")
         use_process = WRITER_PROCESS if writer_process is None else writer_process
         self._proc = _start_writer(self.path, len(self.columns)) if use_process and self.path else None
-        self._file = None
-        if self._proc is not None:
+        self._file: IO[str] | None = None
+        if self._proc is not None and self._proc.stdin is not None:
             self._proc.stdin.write(header)
             self._proc.stdin.flush()
         elif self.path is not None:
@@ -68,7 +72,7 @@ class CsvRecorder:
     def rows(self) -> int:
         return self._rows
 
-    def observe(self, k: int, t: float, values) -> None:
+    def observe(self, k: int, t: float, values: Sequence[Sequence[float]]) -> None:
         t0 = perf_counter()
         self._rows += 1
         self.last_time = t
@@ -91,12 +95,13 @@ class CsvRecorder:
         if self._pack is None or self._pack.size != 8 * len(block):
             self._pack = struct.Struct(f"@{len(block)}d")
         raw = self._pack.pack(*block)                     # native float64: 3 x faster than array("d", list)
-        if self._proc is not None:
+        proc = self._proc
+        if proc is not None and proc.stdin is not None:
             try:
-                self._proc.stdin.write(raw)
-                self._proc.stdin.flush()
-            except OSError:                               # the writer died: report it at close
-                self._proc.stdin = None
+                proc.stdin.write(raw)
+                proc.stdin.flush()
+            except OSError:                               # the writer died
+                proc.stdin = None
                 raise RecordingError(self._writer_failure()) from None
         elif self._file is not None:
             try:
@@ -109,12 +114,13 @@ class CsvRecorder:
         """Write what is left and wait until the file is complete."""
         t0 = perf_counter()
         done = False
+        proc = self._proc
         try:
-            if self._proc is not None and self._proc.stdin is not None:
+            if proc is not None and proc.stdin is not None and proc.stdout is not None:
                 self._flush()
-                self._proc.stdin.close()
-                self._proc.stdin = None
-                done = self._proc.stdout.readline() == csv_writer.DONE     # the file is complete
+                proc.stdin.close()
+                proc.stdin = None
+                done = proc.stdout.readline() == csv_writer.DONE     # the file is complete
             elif self._file is not None and not self._file.closed:
                 self._flush()
                 self._file.close()
@@ -122,23 +128,59 @@ class CsvRecorder:
                 self._flat = []
         finally:
             self.wait += perf_counter() - t0
-        if self._proc is not None and self._proc.returncode is None:      # not yet reaped
-            if self._proc.wait() != 0 or not done:
+        if proc is not None and proc.returncode is None:      # not yet reaped
+            if proc.wait() != 0 or not done:
                 raise RecordingError(self._writer_failure())
-            self._proc.stdout.close()
-            self._proc.stderr.close()
+            for stream in (proc.stdout, proc.stderr):
+                if stream is not None:
+                    stream.close()
 
     def _writer_failure(self) -> str:
-        self._proc.wait()
-        detail = self._proc.stderr.read().decode("utf-8", "replace").strip().splitlines()
-        return f"{self.path}: the CSV writer failed ({detail[-1] if detail else f'exit {self._proc.returncode}'})"
+        """Why the writer process failed; ``last_time`` becomes the time of the last complete row the
+        file holds (the rows handed to a writer that died are not all in it)."""
+        proc = self._proc
+        if proc is None:
+            return f"{self.path}: the CSV writer failed"
+        proc.wait()
+        detail = (proc.stderr.read().decode("utf-8", "replace").strip().splitlines() if proc.stderr else [])
+        self.last_time = last_row_time(self.path) if self.path is not None else None
+        return f"{self.path}: the CSV writer failed ({detail[-1] if detail else f'exit {proc.returncode}'})"
+
+
+def last_row_time(path: StrPath, columns: int | None = None) -> float | None:
+    """The time of the last complete row of a results CSV (None if it holds none): its last line
+    that has every column and ends in a newline."""
+    try:
+        with open(path, "rb") as fh:
+            header = fh.readline()
+            fh.seek(0, os.SEEK_END)
+            size = fh.tell()
+            fh.seek(max(len(header), size - TAIL_BYTES))
+            tail = fh.read()
+    except OSError:
+        return None
+    width = columns or header.count(b",") + 1
+    for line in reversed(tail.split(b"\n")[:-1]):        # the part after the last newline is cut short
+        cells = line.split(b",")
+        if len(cells) == width:
+            try:
+                return float(cells[0])
+            except ValueError:
+                return None
+    return None
+
+
+#: Bytes read from the end of a results CSV to find its last complete row (rows are ~700 bytes).
+TAIL_BYTES = 1 << 16
+
 
 class ArrayRecorder:
     """Keeps every ``every``-th row of every output in memory, as :func:`results_array` gives them
     (``time``, then ``component.variable``): a run's results without a file. At most
     :data:`MAX_KEPT_VALUES` values (a longer record interval, or a CSV, for more)."""
 
-    def __init__(self, names, outputs, every: int, stop_tick: int | None = None):
+    def __init__(self, names: Sequence[str], outputs: Sequence[Sequence[str]], every: int,
+                 stop_tick: int | None = None):
         self.every = every
         self.columns = ["time"] + [f"{n}.{v}" for n, outs in zip(names, outputs, strict=True) for v in outs]
         if stop_tick is not None and (stop_tick // every + 1) * len(self.columns) > MAX_KEPT_VALUES:
@@ -151,7 +193,7 @@ class ArrayRecorder:
     def rows(self) -> int:
         return len(self._flat) // len(self.columns)
 
-    def observe(self, k: int, t: float, values) -> None:
+    def observe(self, k: int, t: float, values: Sequence[Sequence[float]]) -> None:
         t0 = perf_counter()
         flat = self._flat
         flat.append(t)
@@ -159,7 +201,7 @@ class ArrayRecorder:
             flat.extend(vals)
         self.busy += perf_counter() - t0
 
-    def results(self):
+    def results(self) -> Any:
         """The rows as a NumPy structured array, one float field per column."""
         import numpy as np
         table = np.frombuffer(self._flat, dtype=float).reshape(-1, len(self.columns))
@@ -173,10 +215,10 @@ class ArrayRecorder:
 MAX_KEPT_VALUES = 100_000_000
 
 
-def _start_writer(path: Path, columns: int):
+def _start_writer(path: Path, columns: int) -> "subprocess.Popen[bytes] | None":
     """The writer process, or None if it cannot be started (then the recorder formats itself)."""
-    session = {"start_new_session": True} if os.name == "posix" else \
-        {"creationflags": subprocess.CREATE_NEW_PROCESS_GROUP}
+    session: dict[str, Any] = {"start_new_session": True} if os.name == "posix" else \
+        {"creationflags": getattr(subprocess, "CREATE_NEW_PROCESS_GROUP", 0)}
     try:
         return subprocess.Popen([sys.executable, "-I", "-S", csv_writer.__file__, str(path), str(columns)],
                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, **session)
@@ -184,7 +226,7 @@ def _start_writer(path: Path, columns: int):
         return None
 
 
-def read_results(path, columns=None):
+def read_results(path: StrPath, columns: Sequence[str] | None = None) -> Any:
     """A CSV written by :class:`CsvRecorder` as a NumPy structured array (one field per column,
     ``time`` first; ``columns``: only those, in that order). Floats are read back bit for bit
     (the file holds their shortest round-trip repr)."""

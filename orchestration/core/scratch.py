@@ -13,21 +13,22 @@ import atexit
 import os
 import shutil
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 from .errors import ScratchSpaceError
-from .files import LockFile, abandoned
+from .files import LockFile, StrPath, abandoned
 
 #: The file in each folder made here that its process holds locked (``flock``) while it lives.
 OWNER_FILE = ".triwheel-owner"
 #: Folders made here start with this; only such folders are ever removed as left behind.
 PREFIX = "triwheel_"
 _PENDING = ".pending-"          # a folder's name until its owner file is held
-_FOLDERS: dict = {}             # folder -> its held owner file
-_SWEPT = set()                  # where this process already looked for folders left behind
+_FOLDERS: dict[str, LockFile] = {}     # folder -> its held owner file
+_SWEPT: set[str] = set()        # where this process already looked for folders left behind
 
 
-def make_folder(prefix: str, within=None) -> str:
+def make_folder(prefix: str, within: StrPath | None = None) -> str:
     """A new temporary folder (in ``within``, default the temp folder), removed at exit;
     ``prefix`` starts with :data:`PREFIX`."""
     if not prefix.startswith(PREFIX):
@@ -47,7 +48,7 @@ def make_folder(prefix: str, within=None) -> str:
     return folder
 
 
-def remove_folder(folder) -> None:
+def remove_folder(folder: StrPath) -> None:
     """Remove a folder made by :func:`make_folder` now."""
     shutil.rmtree(folder, ignore_errors=True)
     owner = _FOLDERS.pop(str(folder), None)
@@ -55,7 +56,7 @@ def remove_folder(folder) -> None:
         owner.release(remove=False)
 
 
-def remove_left_behind(where) -> list:
+def remove_left_behind(where: StrPath) -> list[str]:
     """Remove the folders in ``where`` made by processes that are gone (their owner file is not
     locked); the folders removed."""
     try:
@@ -73,7 +74,7 @@ def remove_left_behind(where) -> list:
     return removed
 
 
-def _hold(folder) -> LockFile:
+def _hold(folder: StrPath) -> LockFile:
     """The owner file of ``folder``, created and held for this process's lifetime."""
     owner = LockFile(os.path.join(folder, OWNER_FILE))
     if not owner.take(wait=False):
@@ -81,7 +82,7 @@ def _hold(folder) -> LockFile:
     return owner
 
 
-def fill(folder, fill_it, what: str) -> None:
+def fill(folder: StrPath, fill_it: Callable[[], object], what: str) -> None:
     """Run ``fill_it()`` that writes into ``folder``; a full or failing disk removes the folder and
     raises :class:`ScratchSpaceError` naming ``what`` and the folder."""
     try:

@@ -13,8 +13,9 @@ call, not even fmi2FreeInstance.
 """
 
 import threading
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Mapping, Protocol, Sequence
+from typing import Protocol
 
 
 @dataclass(frozen=True)
@@ -35,11 +36,11 @@ class Slave(Protocol):
     """One simulator behind the execution (see the module docstring)."""
 
     name: str
-    input_names: tuple
-    output_names: tuple
+    input_names: tuple[str, ...]
+    output_names: tuple[str, ...]
     capabilities: Capabilities
     #: {output: the inputs it depends on directly}; None for an output that may depend on every input.
-    dependencies: Mapping
+    dependencies: Mapping[str, tuple[str, ...] | None]
 
     def bind(self, inputs: Sequence[str], outputs: Sequence[str]) -> None:
         """Choose the inputs ``set_inputs`` writes and the outputs ``get_outputs`` returns, in order."""
@@ -50,7 +51,7 @@ class Slave(Protocol):
     def set_inputs(self, values: Sequence[float]) -> None:
         """Set every bound input."""
 
-    def get_outputs(self) -> list:
+    def get_outputs(self) -> list[float]:
         """The bound outputs at the slave's current time."""
 
     def do_step(self, t: float, h: float) -> None:
@@ -60,10 +61,13 @@ class Slave(Protocol):
         """End the run and release what the slave holds (called once, also after a failure)."""
 
 
-def depends_on_inputs(slave, outputs) -> bool:
+def depends_on_inputs(slave: Slave, outputs: Sequence[str]) -> bool:
     """True if any of ``outputs`` may depend directly on an input of ``slave`` (direct feedthrough)."""
-    deps = slave.dependencies
-    return any(deps.get(o) is None or len(deps[o]) > 0 for o in outputs)
+    for output in outputs:
+        inputs = slave.dependencies.get(output)
+        if inputs is None or len(inputs) > 0:        # None: it may depend on every input
+            return True
+    return False
 
 
 _local = threading.local()
@@ -74,11 +78,11 @@ class _CriticalSection:
 
     __slots__ = ()
 
-    def __enter__(self):
+    def __enter__(self) -> "_CriticalSection":
         _local.depth = getattr(_local, "depth", 0) + 1
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         _local.depth -= 1
 
 
@@ -88,4 +92,5 @@ CRITICAL = _CriticalSection()
 
 def in_critical_section() -> bool:
     """True while this thread runs code inside :data:`CRITICAL` (a signal handler asks this)."""
-    return getattr(_local, "depth", 0) > 0
+    depth: int = getattr(_local, "depth", 0)
+    return depth > 0

@@ -17,11 +17,13 @@ and the subset needed here is small.
 import os
 import zipfile
 import zlib
+from collections.abc import Mapping
 from pathlib import Path, PurePosixPath
+from typing import Any
 from xml.etree import ElementTree as ET
 
 from .errors import BadSystemError, BadValueError
-from .files import check_archive, read_bounded
+from .files import StrPath, check_archive, read_bounded
 from .scratch import fill, make_folder
 from .system import Component, Connection, System
 from .values import TYPES, parse, to_text, type_of
@@ -33,6 +35,8 @@ NS = {
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
 }
 OSP_ANNOTATION = "com.opensimulationplatform"
+#: Connector declarations: {component: {connector: (kind, type[, unit])}}.
+Connectors = Mapping[str, Mapping[str, tuple[str, ...]]]
 SSD_NAME = "SystemStructure.ssd"
 for _prefix, _uri in NS.items():
     ET.register_namespace(_prefix, _uri)
@@ -45,7 +49,7 @@ def _q(tag: str) -> str:
 
 # -- reading ---------------------------------------------------------------------
 
-def _load_ssd_bytes(path: Path):
+def _load_ssd_bytes(path: Path) -> tuple[bytes, Path, Path | None]:
     """(SSD bytes, base directory for relative sources, archive or None) for .ssd, .ssp or folder."""
     if not path.exists():
         raise BadSystemError(f"{path}: system file not found")
@@ -72,7 +76,7 @@ MAX_SSP_BYTES = 2 << 30
 MAX_SSD_BYTES = 16 << 20
 
 
-def _inside(base: Path, relative: str, where: str, origin) -> Path:
+def _inside(base: Path, relative: str, where: str, origin: str) -> Path:
     """``base / relative`` for a file the system names relative to its folder: refused if it is
     absolute or leads out of ``base`` (a system names its own files, nothing else)."""
     rel = PurePosixPath(relative.replace("\\", "/"))
@@ -88,26 +92,27 @@ def _inside(base: Path, relative: str, where: str, origin) -> Path:
 URL_SCHEMES = ("http://", "https://", "ftp://", "file:", "urn:")
 
 
-def _attr(elem, name, where, origin):
+def _attr(elem: ET.Element, name: str, where: str, origin: str) -> str:
     value = elem.get(name)
     if value is None:
         raise BadSystemError(f"{origin}: {where}: attribute {name!r} is missing")
     return value
 
 
-def _float(text, where, origin):
-    return _parameter_value("Real", text, where, origin)
+def _float(text: str, where: str, origin: str) -> float:
+    value: float = _parameter_value("Real", text, where, origin)
+    return value
 
 
-def _parameter_value(ptype, text, where, origin):
+def _parameter_value(ptype: str, text: str, where: str, origin: str) -> Any:
     try:
         return parse(text, ptype, where)
     except BadValueError as exc:
         raise BadSystemError(f"{origin}: {exc}") from None
 
 
-def _read_parameter_set(pset, where, origin) -> dict:
-    values = {}
+def _read_parameter_set(pset: ET.Element, where: str, origin: str) -> dict[str, Any]:
+    values: dict[str, Any] = {}
     params = pset.find("ssv:Parameters", NS)
     for p in (params if params is not None else ()):
         name = _attr(p, "name", f"{where}: ssv:Parameter", origin)
@@ -121,7 +126,7 @@ def _read_parameter_set(pset, where, origin) -> dict:
     return values
 
 
-def read_system(path) -> tuple:
+def read_system(path: StrPath) -> tuple[System, dict[str, dict[str, tuple[str, str]]]]:
     """Read an SSP system: returns (System, connector declarations {component: {name: (kind, type)}})."""
     path = Path(path)
     origin = str(path)
@@ -136,7 +141,8 @@ def read_system(path) -> tuple:
     if system is None:
         raise BadSystemError(f"{origin}: ssd:System is missing")
     sys_name = system.get("name") or root.get("name") or path.stem
-    comps, connectors = [], {}
+    comps: list[Component] = []
+    connectors: dict[str, dict[str, tuple[str, str]]] = {}
     elements = system.find("ssd:Elements", NS)
     if elements is None or not len(elements):
         raise BadSystemError(f"{origin}: ssd:System/ssd:Elements has no component")
@@ -151,7 +157,7 @@ def read_system(path) -> tuple:
         if source.lower().startswith(URL_SCHEMES):
             raise BadSystemError(f"{origin}: {where}: FMU source {source!r} is a URL; only files are supported "
                                  "(download the FMU and name its path)")
-        decl = {}
+        decl: dict[str, tuple[str, str]] = {}
         for conn in elem.findall("ssd:Connectors/ssd:Connector", NS):
             cname = _attr(conn, "name", f"{where}: ssd:Connector", origin)
             kind = _attr(conn, "kind", f"{where}: connector {cname}", origin)
@@ -160,10 +166,12 @@ def read_system(path) -> tuple:
                 raise BadSystemError(f"{origin}: {where}: connector {cname!r} needs a type "
                                      "(ssc:Real, ssc:Integer, ssc:Boolean or ssc:String)")
             decl[cname] = (kind, typed[0])
-        params = {}
+        params: dict[str, Any] = {}
         for binding in elem.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
-            if binding.get("source"):
-                ssv_path = _inside(base, binding.get("source"), f"{where}: parameter file", origin)
+            pset: ET.Element | None
+            ssv_source = binding.get("source")
+            if ssv_source:
+                ssv_path = _inside(base, ssv_source, f"{where}: parameter file", origin)
                 data = read_bounded(ssv_path, MAX_SSD_BYTES, "parameter file")
                 try:
                     pset = ET.fromstring(data)
@@ -173,7 +181,7 @@ def read_system(path) -> tuple:
                 pset = binding.find("ssd:ParameterValues/ssv:ParameterSet", NS)
             if pset is not None:
                 params.update(_read_parameter_set(pset, where, origin))
-        step = None
+        step: float | None = None
         for ann in elem.findall("ssd:Annotations/ssc:Annotation", NS):
             hint = ann.find("osp:StepSizeHint", NS) if ann.get("type") == OSP_ANNOTATION else None
             if hint is not None:
@@ -185,17 +193,20 @@ def read_system(path) -> tuple:
         resolved = source if src.is_absolute() else str(base / source)
         comps.append(Component(name, resolved, src.stem, step, params))
         connectors[name] = decl
-    conns = []
+    conns: list[Connection] = []
     for c in system.findall("ssd:Connections/ssd:Connection", NS):
         attrs = [_attr(c, a, "ssd:Connection", origin) for a in ("startElement", "startConnector",
                                                                   "endElement", "endConnector")]
         conns.append(Connection(*attrs))
-    start, stop, base_step = 0.0, None, None
+    start: float = 0.0
+    stop: float | None = None
+    base_step: float | None = None
     exp = root.find("ssd:DefaultExperiment", NS)
     if exp is not None:
         start = _float(exp.get("startTime", "0"), "ssd:DefaultExperiment startTime", origin)
-        if exp.get("stopTime") is not None:
-            stop = _float(exp.get("stopTime"), "ssd:DefaultExperiment stopTime", origin)
+        stop_text = exp.get("stopTime")
+        if stop_text is not None:
+            stop = _float(stop_text, "ssd:DefaultExperiment stopTime", origin)
         for ann in exp.findall("ssd:Annotations/ssc:Annotation", NS):
             algo = ann.find("osp:Algorithm/osp:FixedStepAlgorithm", NS) if ann.get("type") == OSP_ANNOTATION else None
             if algo is not None:
@@ -211,14 +222,14 @@ def read_system(path) -> tuple:
     return result, connectors
 
 
-def check_structure(system: System, connectors: dict) -> None:
+def check_structure(system: System, connectors: dict[str, dict[str, tuple[str, str]]]) -> None:
     """Problems the file shows on its own (all reported together): connectors, step sizes, double feeds."""
-    problems = []
+    problems: list[str] = []
     try:
         system.step_factors()
     except BadSystemError as exc:
         problems.append(str(exc).split(": ", 1)[1])
-    fed = {}
+    fed: dict[tuple[str, str], Connection] = {}
     for conn in system.connections:
         ends = ((conn.start_component, conn.start_variable, "output"), (conn.end_component, conn.end_variable, "input"))
         types = []
@@ -244,7 +255,7 @@ def check_structure(system: System, connectors: dict) -> None:
 
 # -- writing ---------------------------------------------------------------------
 
-def _sub(parent, tag, **attrib):
+def _sub(parent: ET.Element, tag: str, **attrib: str | None) -> ET.Element:
     return ET.SubElement(parent, _q(tag), {k: v for k, v in attrib.items() if v is not None})
 
 
@@ -252,7 +263,7 @@ def _sub(parent, tag, **attrib):
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 
-def parameter_set_xml(parameters: dict, name: str = "parameters") -> ET.Element:
+def parameter_set_xml(parameters: dict[str, Any], name: str = "parameters") -> ET.Element:
     """An ``ssv:ParameterSet`` of {parameter: value}, each typed by its Python value."""
     pset = ET.Element(_q("ssv:ParameterSet"), {"version": "1.0", "name": name})
     params = _sub(pset, "ssv:Parameters")
@@ -261,7 +272,7 @@ def parameter_set_xml(parameters: dict, name: str = "parameters") -> ET.Element:
     return pset
 
 
-def parameter_file(parameters: dict, name: str = "parameters") -> bytes:
+def parameter_file(parameters: dict[str, Any], name: str = "parameters") -> bytes:
     """An ``.ssv`` file holding one parameter set."""
     root = parameter_set_xml(parameters, name)
     root.set("xmlns:ssc", NS["ssc"])
@@ -269,9 +280,10 @@ def parameter_file(parameters: dict, name: str = "parameters") -> bytes:
     return ('<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n").encode()
 
 
-def system_to_xml(system: System, connectors: dict, sources: dict | None = None,
-                  parameter_set_name: str = "parameters", units: dict | None = None,
-                  parameter_files: dict | None = None) -> bytes:
+def system_to_xml(system: System, connectors: Connectors,
+                  sources: dict[str, str] | None = None, parameter_set_name: str = "parameters",
+                  units: dict[str, dict[str, Any]] | None = None,
+                  parameter_files: dict[str, str] | None = None) -> bytes:
     """SSD bytes for ``system``; ``connectors`` gives {component: {name: (kind, type[, unit])}} to
     declare; ``units`` {unit name: {base unit: exponent, "factor": f, "offset": o}} the units they
     use; ``parameter_files`` {component: .ssv path in the archive}: bind those instead of inline sets."""
@@ -282,10 +294,10 @@ def system_to_xml(system: System, connectors: dict, sources: dict | None = None,
         comp = _sub(elements, "ssd:Component", name=c.name, source=(sources or {}).get(c.name, c.source),
                     type="application/x-fmu-sharedlibrary")
         conns = _sub(comp, "ssd:Connectors")
-        for cname, (kind, ctype, *unit) in connectors.get(c.name, {}).items():
-            unit = unit[0] if unit and unit[0] and ctype == "Real" and unit[0] in (units or {}) else None
+        for cname, (kind, ctype, *rest) in connectors.get(c.name, {}).items():
+            unit = rest[0] if rest and rest[0] and ctype == "Real" and rest[0] in (units or {}) else None
             _sub(_sub(conns, "ssd:Connector", name=cname, kind=kind), f"ssc:{ctype}", unit=unit)
-        if c.parameters and c.name in (parameter_files or {}):
+        if c.parameters and parameter_files and c.name in parameter_files:
             _sub(_sub(comp, "ssd:ParameterBindings"), "ssd:ParameterBinding", source=parameter_files[c.name])
         elif c.parameters:
             values = _sub(_sub(_sub(comp, "ssd:ParameterBindings"), "ssd:ParameterBinding"), "ssd:ParameterValues")
@@ -315,9 +327,10 @@ def system_to_xml(system: System, connectors: dict, sources: dict | None = None,
     return ('<?xml version="1.0" encoding="UTF-8"?>\n' + text + "\n").encode("utf-8")
 
 
-def connected_connectors(system: System, types: dict | None = None) -> dict:
+def connected_connectors(system: System,
+                         types: dict[tuple[str, str], str] | None = None) -> dict[str, dict[str, tuple[str, str]]]:
     """Connector declarations for every connected variable: {component: {name: (kind, type)}}."""
-    out = {c.name: {} for c in system.components}
+    out: dict[str, dict[str, tuple[str, str]]] = {c.name: {} for c in system.components}
     for conn in system.connections:
         t = (types or {}).get((conn.start_component, conn.start_variable), "Real")
         out[conn.start_component][conn.start_variable] = ("output", t)
@@ -325,14 +338,17 @@ def connected_connectors(system: System, types: dict | None = None) -> dict:
     return out
 
 
-def write_ssd(system: System, path, connectors=None, sources=None) -> Path:
+def write_ssd(system: System, path: StrPath, connectors: Connectors | None = None,
+              sources: dict[str, str] | None = None) -> Path:
     """Write ``system`` as a SystemStructure.ssd file."""
     path = Path(path)
     path.write_bytes(system_to_xml(system, connectors or connected_connectors(system), sources))
     return path
 
 
-def write_ssp(system: System, path, fmus: dict, connectors=None, units=None, parameter_files=False) -> Path:
+def write_ssp(system: System, path: StrPath, fmus: dict[str, StrPath],
+              connectors: Connectors | None = None,
+              units: dict[str, dict[str, Any]] | None = None, parameter_files: bool = False) -> Path:
     """Write a zipped .ssp with the SSD and the FMUs ({component: fmu path}) under resources/;
     ``parameter_files``: each component's parameters as ``resources/<component>.ssv``, not inline."""
     path = Path(path)

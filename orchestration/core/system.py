@@ -6,6 +6,7 @@ This is what an SSP file describes (``ssp.py`` reads and writes it); the executi
 
 from dataclasses import dataclass, field, replace
 from math import isfinite
+from typing import Any
 
 from .errors import BadSystemError
 
@@ -32,7 +33,7 @@ class Component:
     source: str                     # FMU path (or SSP resource) for FMU runs
     kind: str                       # model identifier (the FMU file's stem); selects an in-process model
     step_size: float
-    parameters: dict = field(default_factory=dict)
+    parameters: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -44,7 +45,7 @@ class Connection:
     end_component: str
     end_variable: str
 
-    def __str__(self):
+    def __str__(self) -> str:
         return f"{self.start_component}.{self.start_variable} -> {self.end_component}.{self.end_variable}"
 
 
@@ -53,8 +54,8 @@ class System:
     """Components (in the file's order), connections, base step, start and stop time."""
 
     name: str
-    components: tuple
-    connections: tuple
+    components: tuple[Component, ...]
+    connections: tuple[Connection, ...]
     base_step: float
     start_time: float = 0.0
     stop_time: float | None = None
@@ -66,9 +67,9 @@ class System:
                 return c
         raise BadSystemError(f"{self.origin}: no component named {name!r}")
 
-    def step_factors(self) -> dict:
+    def step_factors(self) -> dict[str, int]:
         """Each component's step as an integer number of base steps; raise if not a positive multiple."""
-        factors = {}
+        factors: dict[str, int] = {}
         for c in self.components:
             if not (c.step_size > 0.0):
                 raise BadSystemError(f"{self.origin}: component {c.name}: step size {c.step_size!r} s must be > 0")
@@ -79,7 +80,7 @@ class System:
             factors[c.name] = n
         return factors
 
-    def with_step_sizes(self, steps: dict) -> "System":
+    def with_step_sizes(self, steps: dict[str, float]) -> "System":
         """Copy with ``{component: step size}`` replacing those components' step sizes."""
         unknown = sorted(set(steps) - {c.name for c in self.components})
         if unknown:
@@ -87,7 +88,7 @@ class System:
         comps = tuple(replace(c, step_size=float(steps.get(c.name, c.step_size))) for c in self.components)
         return replace(self, components=comps)
 
-    def with_parameters(self, overrides: dict) -> "System":
+    def with_parameters(self, overrides: dict[str, dict[str, Any]]) -> "System":
         """Copy with ``{component: {parameter: value}}`` merged into the components' parameters."""
         unknown = sorted(set(overrides) - {c.name for c in self.components})
         if unknown:

@@ -5,7 +5,9 @@ float), ``Integer`` (an int), ``Boolean`` (a bool) and ``String`` (a str). A boo
 number here, though Python makes it an int.
 """
 
+from collections.abc import Iterable
 from math import isfinite
+from typing import Any
 
 from .errors import BadValueError
 
@@ -16,7 +18,7 @@ _PYTHON = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 _TRUE, _FALSE = {"true", "1", "yes", "on"}, {"false", "0", "no", "off"}
 
 
-def type_of(value) -> str:
+def type_of(value: object) -> str:
     """The type name of a Python value (``True`` is Boolean, ``1`` Integer, ``1.0`` Real)."""
     if isinstance(value, bool):
         return "Boolean"
@@ -27,7 +29,7 @@ def type_of(value) -> str:
     return "String"
 
 
-def type_name(python_type) -> str:
+def type_name(python_type: type) -> str:
     """The type name of a Python type (float, int, bool, str)."""
     for name, t in _PYTHON.items():
         if python_type is t:
@@ -35,7 +37,7 @@ def type_name(python_type) -> str:
     raise BadValueError(f"{python_type!r} is not one of float, int, bool, str")
 
 
-def fits(value, type_name_: str) -> bool:
+def fits(value: object, type_name_: str) -> bool:
     """A Python value is acceptable for a variable of this type (an int is a Real, a bool is not)."""
     if isinstance(value, bool):
         return type_name_ == "Boolean"
@@ -57,7 +59,7 @@ def _utf8(text: str) -> bool:
     return True
 
 
-def parse(text: str, type_name_: str, where: str):
+def parse(text: str, type_name_: str, where: str) -> Any:
     """``text`` as a value of type ``type_name_``; :class:`BadValueError` names ``where`` otherwise."""
     if type_name_ == "String":
         if not _utf8(text):
@@ -84,7 +86,7 @@ def parse(text: str, type_name_: str, where: str):
     return value
 
 
-def coerce(value, type_name_: str, where: str):
+def coerce(value: object, type_name_: str, where: str) -> Any:
     """``value`` (a Python value, or text) as the Python value of type ``type_name_``."""
     if isinstance(value, str) and type_name_ != "String":
         return parse(value, type_name_, where)
@@ -95,14 +97,14 @@ def coerce(value, type_name_: str, where: str):
     return value
 
 
-def to_text(value) -> str:
+def to_text(value: object) -> str:
     """A value as SSP attribute text (repr for floats: exact round trip)."""
     if isinstance(value, bool):
         return "true" if value else "false"
     return repr(value) if isinstance(value, float) else str(value)
 
 
-def parse_assignment(text: str, option: str = "--set") -> tuple:
+def parse_assignment(text: str, option: str = "--set") -> tuple[str, str, str]:
     """``component.parameter=value`` as (component, parameter, value text)."""
     name, sep, value = text.partition("=")
     comp, dot, param = name.strip().partition(".")
@@ -111,10 +113,11 @@ def parse_assignment(text: str, option: str = "--set") -> tuple:
     return comp, param, value.strip()
 
 
-def parse_assignments(texts, types: dict, option: str = "--set") -> dict:
+def parse_assignments(texts: Iterable[str], types: dict[str, dict[str, str]],
+                      option: str = "--set") -> dict[str, dict[str, Any]]:
     """``component.parameter=value`` texts as {component: {parameter: value}}, each value parsed
     by its type in ``types`` ({component: {parameter: type name}})."""
-    out = {}
+    out: dict[str, dict[str, Any]] = {}
     for text in texts:
         comp, param, value = parse_assignment(text, option)
         if comp not in types:

@@ -5,19 +5,26 @@ the slave they come from (the values of one start slave move together), and a gr
 positions of its values among the start slave's outputs.
 """
 
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from operator import itemgetter
+from typing import Any
 
 from .errors import BadSystemError
 from .slave import depends_on_inputs
+from .system import System
+
+#: Picks the values of one group from a slave's outputs.
+Picker = Callable[[Sequence[float]], tuple[float, ...]]
 
 
-def picker(positions):
+def picker(positions: Sequence[int]) -> Picker:
     """A function returning the items at ``positions`` of a sequence, as a tuple (in C: itemgetter)."""
     if len(positions) == 1:
         (p,) = positions
         return lambda values: (values[p],)
-    return itemgetter(*positions)
+    many: Picker = itemgetter(*positions)
+    return many
 
 
 @dataclass(frozen=True)
@@ -25,8 +32,8 @@ class Group:
     """Inputs of one end slave fed by one start slave: the source, how to pick its values, where they go."""
 
     source: int
-    pick: object              # outputs of the source -> the values of this group
-    positions: tuple          # positions of these values among the end slave's bound inputs
+    pick: Picker              # outputs of the source -> the values of this group
+    positions: tuple[int, ...]  # positions of these values among the end slave's bound inputs
 
 
 class Wiring:
@@ -36,7 +43,7 @@ class Wiring:
     inputs are bound in the order of the groups that feed them.
     """
 
-    def __init__(self, system, slaves: dict):
+    def __init__(self, system: System, slaves: Mapping[str, Any]):
         self.names = [c.name for c in system.components]
         missing = [n for n in self.names if n not in slaves]
         if missing:
@@ -44,8 +51,9 @@ class Wiring:
         self.slaves = [slaves[n] for n in self.names]
         index = {n: i for i, n in enumerate(self.names)}
         self.outputs = [list(s.output_names) for s in self.slaves]
-        links = [[] for _ in self.slaves]              # per end slave: (start slave, output position, input)
-        fed = {}
+        # per end slave: (start slave, output position, input)
+        links: list[list[tuple[int, int, str]]] = [[] for _ in self.slaves]
+        fed: dict[tuple[str, str], Any] = {}
         for conn in system.connections:
             for comp, var, known, what in ((conn.start_component, conn.start_variable, "output_names", "output"),
                                            (conn.end_component, conn.end_variable, "input_names", "input")):
@@ -77,7 +85,7 @@ class Wiring:
         #: per slave: the slaves it feeds
         self.consumers = [sorted({e for e in range(n) for s, _ in self.transfers[e] if s == i}) for i in range(n)]
         #: per slave: the slaves it exchanges values with, either way
-        self.neighbours = [set() for _ in range(n)]
+        self.neighbours: list[set[int]] = [set() for _ in range(n)]
         for e, tr in enumerate(self.transfers):
             for s, _ in tr:
                 self.neighbours[e].add(s)

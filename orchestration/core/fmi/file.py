@@ -14,9 +14,10 @@ import re
 import shutil
 import zipfile
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 from xml.etree import ElementTree as ET
 
 from ..errors import BadSystemError, ScratchSpaceError
@@ -46,7 +47,7 @@ class ImporterHooks:
         """An FMU's logged error message as the text of the error that reports it."""
         return text.strip()
 
-    def freed(self, dll, folder: str) -> None:
+    def freed(self, dll: Any, folder: str) -> None:
         """Called after fmi2FreeInstance of the instance whose library ``dll`` (a ctypes handle,
         still loaded) was extracted into ``folder``."""
 
@@ -64,16 +65,17 @@ class FmuFile:
     step_invariant: bool
     folder: str                     # the extraction, removed at exit
     hooks: ImporterHooks = NO_HOOKS
-    variables: dict = field(init=False, repr=False, compare=False)
+    variables: dict[str, Any] = field(init=False, repr=False, compare=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "variables", {v.name: v for v in self.md.modelVariables})
 
     @property
     def model_identifier(self) -> str:
-        return self.md.coSimulation.modelIdentifier
+        identifier: str = self.md.coSimulation.modelIdentifier
+        return identifier
 
-    def parameter_types(self) -> dict:
+    def parameter_types(self) -> dict[str, str]:
         """{parameter: FMI type name} of the FMU's parameters, in model-description order."""
         return {v.name: v.type for v in self.md.modelVariables if v.causality == "parameter"}
 
@@ -104,7 +106,7 @@ class FmuFile:
         prefix = f"triwheel_{_safe(name)}_"
         folder = make_folder(prefix)
 
-        def link_or_copy():
+        def link_or_copy() -> None:
             for entry in os.listdir(self.folder):
                 if entry == OWNER_FILE:                 # the shared folder's own, not the FMU's
                     continue
@@ -142,25 +144,26 @@ def _copy_bounded(src: Path, dst: str, limit: int) -> str:
     return h.hexdigest()
 
 
-def fill_from_archive(archive: str, folder: str, label) -> bytes:
+def fill_from_archive(archive: str, folder: str, label: object) -> bytes:
     """Extract an FMU archive into ``folder`` (every entry read once, its CRC checked) and remove the
     archive; the bytes of its modelDescription.xml."""
     try:
         with zipfile.ZipFile(archive) as zf:
             try:
-                xml = zf.read("modelDescription.xml")
+                xml: bytes = zf.read("modelDescription.xml")
             except KeyError:
                 raise BadSystemError(f"{label}: the FMU has no modelDescription.xml") from None
             others = [i for i in zf.infolist() if i.filename != "modelDescription.xml"]
-            fill(folder, lambda: zf.extractall(folder, others), f"the contents of {Path(label).name}")
+            fill(folder, lambda: zf.extractall(folder, others), f"the contents of {Path(str(label)).name}")
     except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, RuntimeError) as exc:
         raise BadSystemError(f"{label}: damaged FMU archive ({type(exc).__name__}: {exc})") from None
-    fill(folder, lambda: Path(folder, "modelDescription.xml").write_bytes(xml), f"the contents of {Path(label).name}")
+    fill(folder, lambda: Path(folder, "modelDescription.xml").write_bytes(xml),
+         f"the contents of {Path(str(label)).name}")
     os.unlink(archive)
     return xml
 
 
-def _describe(folder: str, root: ET.Element, label):
+def _describe(folder: str, root: ET.Element, label: object) -> Any:
     """fmpy's model description of an extracted FMU, checked: FMI 2.0, co-simulation."""
     from fmpy import read_model_description
     version = root.get("fmiVersion")
@@ -184,10 +187,10 @@ class FmuLibrary:
 
     def __init__(self, hooks: Callable[[Any], Any] | None = None):
         self._hooks = hooks or (lambda md: None)
-        self._by_stat: dict = {}
-        self._by_digest: dict = {}
+        self._by_stat: dict[tuple[str, int, int, int], FmuFile] = {}
+        self._by_digest: dict[str, FmuFile] = {}
 
-    def load(self, path) -> FmuFile:
+    def load(self, path: str | os.PathLike[str]) -> FmuFile:
         """The FMU at ``path``: read (within :data:`MAX_FMU_BYTES`), checked and extracted, or the
         one loaded before from the same unchanged file or the same bytes."""
         path = Path(path)
@@ -209,7 +212,7 @@ class FmuLibrary:
         try:
             digest = ""
 
-            def take_copy():
+            def take_copy() -> None:
                 nonlocal digest
                 digest = _copy_bounded(path, copy, MAX_FMU_BYTES)
             # the checks and the extraction work on a private copy: a file replaced meanwhile (a

@@ -9,6 +9,8 @@ the critical section of ``core.slave``.
 
 import ctypes
 import itertools
+from collections.abc import Callable, Sequence
+from typing import Any, NoReturn, TypeVar
 
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
@@ -22,9 +24,10 @@ from .file import FmuFile
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 _FATAL = 4
+_T = TypeVar("_T")
 
 
-def _route_message(env, instance, status, category, message):
+def _route_message(env: int | None, instance: bytes, status: int, category: bytes, message: bytes) -> None:
     """The one FMI logger: fmpy's formatting proxy keeps a single (static) Python logger for
     every FMU, so messages are routed to their slave by the component environment."""
     messages = _ROUTES.get(env or 0)
@@ -35,35 +38,45 @@ def _route_message(env, instance, status, category, message):
 
 #: Route id -> the message list of a live slave. A registry because fmpy's logger proxy is one C
 #: callback for the whole process; the component environment of each instance is its route id.
-_ROUTES: dict = {}
+_ROUTES: dict[int, list[tuple[str, str]]] = {}
 _ROUTE_IDS = itertools.count(1)
 _ROUTING_LOGGER = fmi2CallbackLoggerTYPE(_route_message)
 
 
-def _nothing(values) -> None:
+def _nothing(values: Sequence[float]) -> None:
     """set_inputs of a slave with no bound input."""
+
+
+def _no_outputs() -> list[float]:
+    """get_outputs of a slave with no bound output."""
+    return []
 
 
 class FmuSlave:
     """One instance of an :class:`~.file.FmuFile` behind the slave interface (``core.slave``)."""
 
-    def __init__(self, name: str, fmu: FmuFile, parameters: dict):
+    def __init__(self, name: str, fmu: FmuFile, parameters: dict[str, Any]):
         self.name, self.file = name, fmu
         self.path, self.md, self.variables = fmu.path, fmu.md, fmu.variables
         self.capabilities = Capabilities(step_invariant=fmu.step_invariant, partial_inputs=True)
         # no dependencies attribute: the output may depend on every input (FMI 2.0)
-        self.dependencies = {u.variable.name: (None if u.dependencies is None
+        self.dependencies: dict[str, tuple[str, ...] | None] = {u.variable.name: (None if u.dependencies is None
                                                else tuple(d.name for d in u.dependencies))
                              for u in self.md.outputs}
         self.input_names = tuple(v.name for v in self.md.modelVariables if v.causality == "input")
         self.output_names = tuple(v.name for v in self.md.modelVariables if v.causality == "output")
         self.parameters = dict(parameters)
-        self.messages: list = []
-        self._calls = None
+        self.messages: list[tuple[str, str]] = []
+        self._calls: StepCalls | None = None
         self._fatal = False
         self._alive = False
         self._in_init = False
         self._t = 0.0
+        # the hot calls: bound by bind() straight to the step calls (one Python frame each)
+        self.set_inputs: Callable[[Sequence[float]], None] = self._unbound
+        self.set_some_inputs: Callable[[tuple[int, ...], Sequence[float]], None] = self._unbound
+        self.get_outputs: Callable[[], list[float]] = self._unbound
+        self._step: Callable[[float, float], None] = self._unbound
         for pname in self.parameters:
             var = self.variables.get(pname)
             if var is None or var.causality != "parameter":
@@ -92,7 +105,7 @@ class FmuSlave:
         self._alive = True
         self._guard("set parameters", self._apply_parameters)
 
-    def _guard(self, call, fn):
+    def _guard(self, call: str, fn: Callable[[], _T]) -> _T:
         """Run an fmpy call in the critical section; a status above warning becomes the error."""
         seen = len(self.messages)
         try:
@@ -101,7 +114,7 @@ class FmuSlave:
         except FMICallException as exc:
             self._fail(call, exc.status, seen)
 
-    def _fail(self, call, why, seen):
+    def _fail(self, call: str, why: Any, seen: int) -> NoReturn:
         """Raise the SimulationError of ``call``: ``why`` is the status it returned (an int) or the
         exception it raised (the FMU's state is then unknown: treated as fatal); the FMU's messages
         logged from ``seen`` on give the reason."""
@@ -117,7 +130,7 @@ class FmuSlave:
             f"{call} returned {_STATUS[why] if 0 <= why < len(_STATUS) else why}"
         raise SimulationError(self.name, call, self._t, detail) from None
 
-    def _apply_parameters(self):
+    def _apply_parameters(self) -> None:
         for pname, value in self.parameters.items():
             var = self.variables[pname]
             vr = [var.valueReference]
@@ -130,9 +143,9 @@ class FmuSlave:
             else:
                 self.fmu.setString(vr, [str(value)])
 
-    def parameter_values(self) -> dict:
+    def parameter_values(self) -> dict[str, Any]:
         """Every parameter's current value, read back from the FMU."""
-        def read():
+        def read() -> dict[str, Any]:
             out = {}
             for v in self.md.modelVariables:
                 if v.causality != "parameter":
@@ -146,7 +159,7 @@ class FmuSlave:
         return self._guard("read parameters", read)
 
     # -- the slave interface -----------------------------------------------------
-    def bind(self, inputs, outputs) -> None:
+    def bind(self, inputs: Sequence[str], outputs: Sequence[str]) -> None:
         """Bind the inputs and outputs by name and prepare the step calls."""
         for names, what in ((inputs, "input"), (outputs, "output")):
             for n in names:
@@ -157,14 +170,14 @@ class FmuSlave:
                     raise BadSystemError(f"component {self.name}: {what} {n!r} is {v.type}; only Real connects")
         if self._calls is not None:
             self._calls.release()
-        self._calls = StepCalls(self.fmu, self.file.hooks.keep_gil,
-                                [self.variables[n].valueReference for n in inputs],
-                                [self.variables[n].valueReference for n in outputs], self.messages, self._fail)
-        # the hot calls go straight to the step calls (one Python frame each)
-        self.set_inputs = self._calls.set_inputs if inputs else _nothing
-        self.set_some_inputs = self._calls.set_some_inputs
-        self.get_outputs = self._calls.get_outputs if outputs else list
-        self._step = self._calls.do_step
+        calls = self._calls = StepCalls(self.fmu, self.file.hooks.keep_gil,
+                                        [self.variables[n].valueReference for n in inputs],
+                                        [self.variables[n].valueReference for n in outputs], self.messages,
+                                        self._fail)
+        self.set_inputs = calls.set_inputs if inputs else _nothing
+        self.set_some_inputs = calls.set_some_inputs
+        self.get_outputs = calls.get_outputs if outputs else _no_outputs
+        self._step = calls.do_step
 
     def initialize(self, start_time: float) -> None:
         self._t = start_time
@@ -172,20 +185,15 @@ class FmuSlave:
         self._guard("fmi2EnterInitializationMode", self.fmu.enterInitializationMode)
         self._in_init = True
 
-    def _leave_init(self):
+    def _leave_init(self) -> None:
         if self._in_init:
             self._in_init = False
             self._guard("fmi2ExitInitializationMode", self.fmu.exitInitializationMode)
 
-    def set_inputs(self, values) -> None:
-        raise BadSystemError(f"component {self.name}: set_inputs before bind")
-
-    def set_some_inputs(self, positions, values) -> None:
-        """Set the bound inputs at ``positions`` (indices into the ``bind`` order) only."""
-        raise BadSystemError(f"component {self.name}: set_some_inputs before bind")
-
-    def get_outputs(self) -> list:
-        raise BadSystemError(f"component {self.name}: get_outputs before bind")
+    def _unbound(self, *args: object) -> NoReturn:
+        """Stands for the step calls until bind() (set_some_inputs sets the bound inputs at
+        ``positions``, indices into the ``bind`` order, only)."""
+        raise BadSystemError(f"component {self.name}: a step call before bind")
 
     def do_step(self, t: float, h: float) -> None:
         if self._in_init:
@@ -213,12 +221,12 @@ class FmuSlave:
             _ROUTES.pop(self._route, None)
             remove_folder(self._unzipdir)
 
-    def _discard(self):
+    def _discard(self) -> None:
         """Forget an instance that never came to life: its log route and extracted folder."""
         _ROUTES.pop(self._route, None)
         remove_folder(self._unzipdir)
 
-    def _free(self):
+    def _free(self) -> None:
         """Free the instance, let the FMU's tool clean up after it (hooks), unload its library."""
         self.fmu.fmi2FreeInstance(self.fmu.component)
         self.file.hooks.freed(self.fmu.dll, self._unzipdir)

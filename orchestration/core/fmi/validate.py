@@ -1,13 +1,15 @@
 """A system's FMUs loaded and checked against it; every problem reported at once, with file and element."""
 
 from pathlib import Path
+from typing import Any
 
 from ..errors import BadSystemError
+from ..system import System
 from ..values import fits
 from .file import FmuFile, FmuLibrary
 
 
-def load_fmus(system, library: FmuLibrary) -> dict:
+def load_fmus(system: System, library: FmuLibrary) -> dict[str, FmuFile]:
     """{component: FmuFile} of every component, each source loaded once through ``library``;
     BadSystemError naming the component whose FMU is missing or broken."""
     out = {}
@@ -21,11 +23,12 @@ def load_fmus(system, library: FmuLibrary) -> dict:
     return out
 
 
-def validate_system(system, connectors: dict, fmus: dict, check_fmus: bool = True) -> list:
+def validate_system(system: System, connectors: dict[str, dict[str, Any]], fmus: dict[str, FmuFile],
+                    check_fmus: bool = True) -> list[str]:
     """Warnings of a system whose FMUs ({component: FmuFile}) agree with it; raise BadSystemError
     listing every error. ``check_fmus``: also fmpy's validation of each FMU file."""
-    errors: list = []
-    warnings: list = []
+    errors: list[str] = []
+    warnings: list[str] = []
     connected = {(c.end_component, c.end_variable) for c in system.connections}
     for comp in system.components:
         where = f"component {comp.name}"

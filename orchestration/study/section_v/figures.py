@@ -67,7 +67,7 @@ def error_figure(data: dict, roles: dict, path: Path, title: str = "") -> Path:
     err = tracking_errors(data, roles)
     fig, axes = plt.subplots(5, 1, figsize=(7.0, 9.5), sharex=True)
     rows = (("x", 1.0), ("y", 1.0), ("theta", 180 / np.pi), ("phi", 180 / np.pi))
-    for ax, (key, scale) in zip(axes, rows, strict=True):
+    for ax, (key, scale) in zip(axes[:4], rows, strict=True):       # the fifth panel: |position error|
         ax.plot(err["time"], err[key] * scale, lw=1.2)
         ax.axhline(0.0, color="k", lw=0.6)
         ax.set_ylabel(ERROR_LABELS[key])
