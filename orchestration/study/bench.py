@@ -14,6 +14,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 from ..components.errors import TriwheelError
 from ..core.errors import CosimError
@@ -240,7 +241,7 @@ def sweep_throughput(t_end, runs, fmu_dir, work, repeat=DEFAULT_REPEAT, log=prin
     def spec(n, name):
         return parse_spec({"sweep": {"name": name, "t_end": t_end}, "fixed": {"KinematicCompensator.noise": True},
                            "axes": {"KinematicCompensator.seed": {"range": {"start": 1, "stop": n}}}})
-    rates = {1: [], 2: []}
+    rates: dict[int, list[float]] = {1: [], 2: []}
     with ExitStack() as stack:
         clusters = {n: stack.enter_context(local_cluster(n)) for n in rates}
         for n, cluster in clusters.items():
@@ -260,7 +261,7 @@ def sweep_throughput(t_end, runs, fmu_dir, work, repeat=DEFAULT_REPEAT, log=prin
                 rates[n].append(runs / wall)
             log(f"bench: sweep {r + 1}/{repeat}: {rates[1][-1]:.2f} runs/s with 1 worker, "
                 f"{rates[2][-1]:.2f} with 2")
-    out = {f"{n}_workers": {"runs": runs, "runs_per_s": _stats(rs)} for n, rs in rates.items()}
+    out: dict[str, Any] = {f"{n}_workers": {"runs": runs, "runs_per_s": _stats(rs)} for n, rs in rates.items()}
     out["speedup"] = out["2_workers"]["runs_per_s"]["median"] / out["1_workers"]["runs_per_s"]["median"]
     out["pair_speedups"] = [b / a for a, b in zip(rates[1], rates[2], strict=True)]
     out["two_plain_processes"] = machine_ceiling(spec(runs, "ceiling"), fmu_dir, runs, work)

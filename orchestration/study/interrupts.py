@@ -57,7 +57,7 @@ def _unraisable(hook):
         if isinstance(unraisable.exc_value, KeyboardInterrupt) and _RECEIVED:
             return
         hook(unraisable)
-    quiet.triwheel = True
+    quiet.triwheel = True                  # type: ignore[attr-defined]  # marks the hook as this module's
     return quiet
 
 

@@ -6,6 +6,7 @@ On a terminal a bar (tqdm) that the command updates; elsewhere (a log, a CI job)
 
 import sys
 import time
+from typing import Any
 
 #: Seconds between two progress lines when stderr is not a terminal (``-v``).
 LINE_INTERVAL_S = 5.0
@@ -19,7 +20,7 @@ class Progress:
         self.unit, self.desc = unit, desc
         self.enabled = enabled and (verbose or sys.stderr.isatty())
         self.lines = enabled and verbose and not sys.stderr.isatty()
-        self._bar = None
+        self._bar: Any = None              # a tqdm bar, once one is drawn
         self._last = 0.0
         self._t0 = time.monotonic()
 

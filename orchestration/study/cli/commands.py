@@ -296,7 +296,7 @@ def report(args) -> int:
         from ..section_v.scenario import section_v_system
         from ..sweeps.estimate import estimate_text
         plan = make_plan(args.seeds)
-        t_end = args.t_end or section_v_system().stop_time
+        t_end = float(args.t_end or section_v_system().stop_time or 0.0)
         groups: dict = {}
         for r in plan:
             groups[r.group] = groups.get(r.group, 0) + 1

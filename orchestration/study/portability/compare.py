@@ -83,8 +83,9 @@ def explanation(delay: dict, tau_steer: float) -> str:
         return "no added delay: the paper's sampled-data loop"
     verdict = ("longer than" if torque > tau_steer else "shorter than")
     outcome = "the steering loop is unstable" if torque > tau_steer else "stable"
+    late = f"reference {reference * 1e3:.3g} ms late" if reference is not None else "no compensator"
     return (f"torque {torque * 1e3:.3g} ms late, {verdict} the steering time constant I_m/K_s2 = "
-            f"{tau_steer * 1e3:.3g} ms: {outcome}; reference {reference * 1e3:.3g} ms late")
+            f"{tau_steer * 1e3:.3g} ms: {outcome}; {late}")
 
 
 def score(data, planner, sample_period: float, t_start: float, t_end: float) -> dict:

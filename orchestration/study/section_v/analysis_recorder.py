@@ -15,7 +15,7 @@ MAX_ROWS = 50_000
 
 
 def role_columns(roles: dict) -> list:
-    cols = []
+    cols: list[str] = []
     for value in roles.values():
         cols.extend(value if isinstance(value, tuple) else (value,))
     return cols
@@ -34,8 +34,8 @@ class AnalysisRecorder:
         self._max_rows = max(2, max_rows)
         self.stride = 1                    # keep every stride-th observation
         self._seen = 0
-        self._last = None                  # the last observation, if it was not kept (the stop time's)
-        self.last_time = None              # time of the last observation
+        self._last: tuple[float, list[float]] | None = None   # the last observation if not kept (the stop time's)
+        self.last_time: float | None = None                   # time of the last observation
         self.busy = 0.0
 
     @property

@@ -21,7 +21,7 @@ DPI = 120
 def decades(ax) -> None:
     """A log y-axis with ticks at whole decades only (1e-3, 1e-2 ...), minor ticks unlabelled."""
     ax.yaxis.set_major_locator(LogLocator(base=10.0, numticks=12))
-    ax.yaxis.set_minor_locator(LogLocator(base=10.0, subs=np.arange(2, 10), numticks=12))
+    ax.yaxis.set_minor_locator(LogLocator(base=10.0, subs=[float(s) for s in range(2, 10)], numticks=12))
     ax.yaxis.set_minor_formatter(NullFormatter())
 
 

@@ -42,11 +42,13 @@ def second_half(t, t_start: float, t_end: float):
 
 
 def rms(values) -> float | None:
-    """Root mean square; None for no value, or when a value is not finite (a diverged run)."""
+    """Root mean square; None for no value, or when a value or the mean square is not finite (a diverged run)."""
     values = np.asarray(values, dtype=float)
     if values.size == 0 or not np.isfinite(values).all():
         return None
-    return float(np.sqrt(np.mean(np.square(values))))
+    with np.errstate(over="ignore"):
+        mean_square = np.mean(np.square(values))
+    return float(np.sqrt(mean_square)) if np.isfinite(mean_square) else None
 
 
 def settle_time(t, position_error, threshold=SETTLE_THRESHOLD_M):

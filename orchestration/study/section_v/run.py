@@ -10,11 +10,14 @@ rows come back in memory.
 import os
 import shutil
 import signal
+import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass
 from math import isfinite
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from ...components.configure import SIGNALS
 from ...components.errors import TriwheelError
@@ -371,9 +374,12 @@ class _Outcome:
 
     @contextmanager
     def analysis(self, what):
-        """A stage after the run (summary, figures): its failure is noted, the run's status stays."""
+        """A stage after the run (summary, figures): its failure is noted, the run's status stays; numpy's and
+        matplotlib's overflow warnings on extreme values are not printed (the failure, if any, is noted)."""
         try:
-            yield
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                yield
         except KeyboardInterrupt:
             raise
         except Exception as exc:  # noqa: BLE001 - matplotlib and numpy fail in many ways on extreme values

@@ -18,7 +18,7 @@ from ..errors import BadUsageError
 from ..outputs import results_folder, write_json, write_text
 from ..section_v.run import check_options, with_fmus
 from .cluster import WORKER_TIMEOUT_S, RunProgress, check_worker_options, check_workers, connect, note, shut_down
-from .table import JOURNAL, Table, make_row, read_journal
+from .table import JOURNAL, Table, make_row, resumed
 from .worker import execute_run, fmu_bundle, keep_foreign_fmus
 
 #: How often a run is submitted again after the cluster lost it (a worker died, the shared FMU data
@@ -97,13 +97,10 @@ def run_sweep(spec, out_dir, *, scheduler=None, workers=None, fmu_dir=None, resu
 
 def _sweep_owned(spec, out_dir, scheduler, workers, fmu_dir, resume, progress, verbose, plots,
                  worker_timeout) -> dict:
-    old_header, done = read_journal(out_dir / JOURNAL) if resume and (out_dir / JOURNAL).exists() else ({}, {})
     digest = spec.digest()
-    if resume and done and old_header.get("digest") != digest:
-        raise BadUsageError(f"--out {out_dir}: holds a different sweep (spec digest "
-                            f"{old_header.get('digest', '?')[:12]}, this spec {digest[:12]}); use another --out")
-    done = {i: r for i, r in done.items() if 0 <= i < len(spec.points)}   # rows the spec does not have are not taken
-    todo = [p for p in spec.points if p.index not in done]
+    journal = out_dir / JOURNAL
+    done = resumed(journal, digest, len(spec.points)) if resume and journal.exists() else None
+    todo = [p for p in spec.points if p.index not in (done or {})]
     total = len(spec.points)
     t0 = time.perf_counter()
     n_workers, client, cluster = 0, None, None
@@ -115,7 +112,7 @@ def _sweep_owned(spec, out_dir, scheduler, workers, fmu_dir, resume, progress, v
     header = {"name": spec.name, "spec": str(spec.path), "digest": digest, "runs": total,
               "axes": list(spec.axis_names), "started": datetime.now().isoformat(timespec="seconds")}
     try:
-        table = Table(out_dir, header, resume)
+        table = Table(out_dir, header, done)
     except OSError as exc:
         if client is not None:
             shut_down(client, cluster, {})
@@ -129,6 +126,7 @@ def _sweep_owned(spec, out_dir, scheduler, workers, fmu_dir, resume, progress, v
     if todo:
         bar = None
         pending: dict = {}
+        assert client is not None           # connected above, as there is work
         try:
             check_workers(client)
             from dask.distributed import as_completed

@@ -34,6 +34,7 @@ import zlib
 from dataclasses import dataclass, replace
 from math import radians
 from pathlib import Path
+from typing import Any, Callable, NoReturn
 
 import numpy as np
 
@@ -69,7 +70,7 @@ class Derived:
     how: str
     targets: tuple          # (component, parameter) pairs
     text: str
-    convert: object = None
+    convert: Callable[[Any], Any] | None = None
 
 
 DERIVED = {
@@ -153,7 +154,7 @@ class SweepSpec:
 
 # -- values and their types --------------------------------------------------------
 
-def _fail(where, message):
+def _fail(where: str, message: str) -> NoReturn:
     raise BadUsageError(f"{where}: {message}")
 
 
@@ -355,7 +356,7 @@ def _targets(name):
 
 
 def _check_conflicts(names, where):
-    owner = {}
+    owner: dict[tuple[str, str], str] = {}
     for name in names:
         how, targets = _targets(name)
         if how == "scale":
@@ -372,7 +373,9 @@ def build_system(base, settings: dict, t_end: float):
     Direct settings first, then the factors of the scale axes on the resulting values (the
     base system's binding or the parameter's default when nothing set it).
     """
-    overrides, steps, scales = {}, {}, []
+    overrides: dict[str, dict[str, Any]] = {}
+    steps: dict[str, float] = {}
+    scales: list = []
     for name, value in settings.items():
         how, targets = _targets(name)
         if how == "scale":
@@ -384,9 +387,9 @@ def build_system(base, settings: dict, t_end: float):
             steps[comp] = period
             overrides.setdefault(comp, {})["sample_period"] = period
         else:
-            convert = DERIVED[name].convert if name in DERIVED and DERIVED[name].convert else (lambda v: v)
+            convert = DERIVED[name].convert if name in DERIVED else None
             for comp, param in targets:
-                overrides.setdefault(comp, {})[param] = convert(value)
+                overrides.setdefault(comp, {})[param] = convert(value) if convert is not None else value
     kinds = {c.name: c for c in base.components}
     for targets, factor in scales:
         for comp, param in targets:

@@ -13,8 +13,9 @@ import json
 import os
 import time
 from pathlib import Path
+from typing import Any
 
-from ...core.files import write_atomically
+from ...core.files import read_bounded, write_atomically
 from ..errors import BadUsageError
 
 JOURNAL, CSV_NAME, PARQUET_NAME = "journal.jsonl", "sweep.csv", "sweep.parquet"
@@ -25,6 +26,8 @@ TIMING_KEYS = ("wall_time_s", "realtime_factor")
 MODEL_TIME_KEYS = ("settle_time_s",)
 #: Seconds between rewrites of the sorted CSV while runs finish (the journal is written at once).
 REWRITE_INTERVAL_S = 1.0
+#: Largest journal --resume reads (1 GiB: about two million runs).
+MAX_JOURNAL_BYTES = 1 << 30
 
 
 def is_timing(column: str) -> bool:
@@ -60,7 +63,7 @@ def make_row(index: int, axis_values: dict, summary: dict, run_dir: str) -> dict
 def columns(rows) -> list:
     """Every column of ``rows`` (taken in run order, so the order does not depend on completion),
     with the timing columns last and the run folder at the very end."""
-    seen = {}
+    seen: dict[str, None] = {}
     for row in sorted(rows, key=lambda r: r["run"]):
         for key in row:
             seen.setdefault(key, None)
@@ -116,19 +119,15 @@ def write_parquet(rows, path: Path) -> Path | None:
 
 
 class Table:
-    """Rows of one sweep in ``out_dir``: the journal, the sorted CSV, the Parquet file."""
+    """Rows of one sweep in ``out_dir``: the journal, the sorted CSV, the Parquet file. With ``rows``
+    (those :func:`resumed` read back) the journal is continued, else it is started afresh."""
 
-    def __init__(self, out_dir: Path, header: dict, resume: bool):
+    def __init__(self, out_dir: Path, header: dict, rows: dict[int, dict[str, Any]] | None = None):
         self.out_dir = Path(out_dir)
         self.path = self.out_dir / JOURNAL
-        self.rows = {}
+        self.rows = dict(rows or {})
         self._last_write = 0.0
-        if resume and self.path.exists():
-            old_header, self.rows = read_journal(self.path)
-            if old_header.get("digest") != header["digest"]:
-                raise BadUsageError(f"{self.out_dir}: holds a different sweep (spec digest "
-                                    f"{old_header.get('digest', '?')[:12]}, this spec {header['digest'][:12]}); "
-                                    "use another --out")
+        if rows is not None and self.path.exists():
             self._file = self.path.open("a")
         else:
             self._file = self.path.open("w")
@@ -161,19 +160,34 @@ class Table:
         return written + ([parquet] if parquet else [])
 
 
-def read_journal(path: Path):
-    """(header, {run index: row}) from a journal; a last line cut short by a kill is ignored."""
-    header, rows = {}, {}
-    for line in Path(path).read_text().splitlines():
+def read_journal(path: Path) -> tuple[dict[str, Any], dict[int, dict[str, Any]]]:
+    """(header, {run index: row}) from a journal. A line that is not a journal entry (a last line cut
+    short by a kill, damage, text that is not UTF-8) is skipped: its run is simply run again."""
+    header: dict[str, Any] = {}
+    rows: dict[int, dict[str, Any]] = {}
+    for line in read_bounded(path, MAX_JOURNAL_BYTES, what="sweep journal", error=BadUsageError).decode("utf-8", "replace").splitlines():
         try:
             obj = json.loads(line)
-        except ValueError:
+        except (ValueError, RecursionError):
             continue
-        if "header" in obj:
+        if not isinstance(obj, dict):
+            continue
+        if isinstance(obj.get("header"), dict):
             header = obj["header"]
-        elif "row" in obj:
+        elif isinstance(obj.get("row"), dict) and type(obj["row"].get("run")) is int:
             rows[obj["row"]["run"]] = obj["row"]
     return header, rows
+
+
+def resumed(path: Path, digest: str, runs: int) -> dict[int, dict[str, Any]]:
+    """The finished rows a journal holds for the sweep of spec ``digest`` with ``runs`` runs: rows of
+    another index, or without a status, are not taken (they are run again); a journal of another
+    sweep is refused."""
+    header, rows = read_journal(path)
+    if header.get("digest") != digest:
+        raise BadUsageError(f"--out {Path(path).parent}: holds a different sweep (spec digest "
+                            f"{str(header.get('digest', '?'))[:12]}, this spec {digest[:12]}); use another --out")
+    return {i: r for i, r in rows.items() if 0 <= i < runs and isinstance(r.get("status"), str)}
 
 
 def read_csv(path: Path) -> list:

@@ -49,7 +49,8 @@ def fmu_bundle(system) -> tuple:
     """(bundle, system): the FMU files ``system`` names (sources that are files) as
     {"digest", "files": {file name: bytes}, "sources": {component: source for a run's folder}},
     and the system with each source reduced to its file name."""
-    files, comps, sources = {}, [], {}
+    files: dict[str, bytes] = {}
+    comps, sources = [], {}
     for c in system.components:
         path = Path(c.source)
         data = path.read_bytes()

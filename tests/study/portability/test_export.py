@@ -1,6 +1,8 @@
 """triwheel export: the bundle's SSP and OspSystemStructure.xml say what the engines need, and read back."""
 
 import re
+import subprocess
+import sys
 import zipfile
 from xml.etree import ElementTree as ET
 
@@ -128,3 +130,34 @@ def test_the_bundle_readme_holds_no_path_of_the_exporting_machine(section_v_fmus
     for local in (str(tmp_path), sys.prefix, sys.executable, str(fmu_dir)):
         assert local not in text
     assert "python3 host_env.py" in text and (bundle.out_dir / "host_env.py").is_file()
+
+
+@pytest.mark.parametrize("options, expected", [
+    (["--t-end", "inf"], "argument --t-end: 'inf': expected a finite number of seconds"),
+    (["--t-end", "nan"], "argument --t-end: 'nan': expected a finite number of seconds"),
+    (["--record-interval=-inf"], "argument --record-interval: '-inf': expected a finite number of seconds"),
+    (["--step", "1e999"], "argument --step: '1e999': expected a finite number of seconds"),
+    (["--t-end", "1e300"], "stop time 1e+300 s must be > the start time 0.0 s and at most 86400 s after it"),
+    (["--t-end", "0"], "stop time 0.0 s must be > the start time 0.0 s"),
+    (["--record-interval", "1e-300"], "record interval 1e-300 s is not a positive whole multiple of the base step"),
+    (["--system", "SystemStructure.ssd"], "SystemStructure.ssd: not found"),
+])
+def test_run_engine_refuses_bad_options_before_writing(soft_bundle, tmp_path, options, expected):
+    proc, summary = run_engine(soft_bundle, "fmpy-ssp", tmp_path / "out", *options, timeout=60)
+    assert proc.returncode == 2 and expected in proc.stderr and "Traceback" not in proc.stderr
+    assert summary is None and not (tmp_path / "out").exists()
+
+
+def test_run_engine_refuses_a_damaged_system_file(soft_bundle, tmp_path):
+    damaged = tmp_path / "damaged.ssp"
+    damaged.write_bytes(soft_bundle.ssp.read_bytes()[:1000])
+    proc, _ = run_engine(soft_bundle, "fmpy-ssp", tmp_path / "out", "--system", str(damaged), timeout=60)
+    assert proc.returncode == 2 and "damaged.ssp: not a readable system file (BadZipFile" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_run_engine_names_a_missing_engine_package(soft_bundle, tmp_path):
+    proc = subprocess.run([sys.executable, "-I", "-S", str(soft_bundle.runner), "fmpy-ssp", "--out",
+                           str(tmp_path / "out")], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "fmpy-ssp needs the Python package fmpy in this Python" in proc.stderr
+    assert not (tmp_path / "out").exists()

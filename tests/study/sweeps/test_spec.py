@@ -11,7 +11,7 @@ from triwheel.components.configure import defaults
 from triwheel.study.cli.main import main
 from triwheel.study.errors import BadUsageError
 from triwheel.study.sweeps.spec import builtin_specs, parse_spec, read_spec
-from triwheel.study.sweeps.table import JOURNAL, Table, csv_text, read_csv, read_journal
+from triwheel.study.sweeps.table import JOURNAL, Table, csv_text, read_csv, read_journal, resumed
 
 
 def _spec(axes, sweep=None, fixed=None):
@@ -177,7 +177,7 @@ def test_shipped_specs_parse_and_are_what_the_docs_say():
 
 
 def test_table_is_sorted_by_run_whatever_the_completion_order(tmp_path):
-    table = Table(tmp_path, {"digest": "d"}, resume=False)
+    table = Table(tmp_path, {"digest": "d"})
     for i in (2, 0, 1):
         table.add({"run": i, "x": i * 0.1, "status": "ok", "error": None, "wall_time_s": 1.0, "run_dir": f"runs/{i}"})
     table.close()
@@ -190,11 +190,37 @@ def test_table_is_sorted_by_run_whatever_the_completion_order(tmp_path):
         f.write('{"row": {"run": 3, "x"')
     header, journalled = read_journal(tmp_path / JOURNAL)
     assert header == {"digest": "d"} and sorted(journalled) == [0, 1, 2]
-    again = Table(tmp_path, {"digest": "d"}, resume=True)
+    again = Table(tmp_path, {"digest": "d"}, resumed(tmp_path / JOURNAL, "d", runs=3))
     assert sorted(again.rows) == [0, 1, 2]
     again.close()
     with pytest.raises(BadUsageError, match="holds a different sweep"):
-        Table(tmp_path, {"digest": "other"}, resume=True)
+        resumed(tmp_path / JOURNAL, "other", runs=3)
+
+
+@pytest.mark.parametrize("damage", [
+    b'{"row": {"run": 7, "status": "ok"}}\n',              # an index the spec does not have
+    b'{"row": {"run": -1, "status": "ok"}}\n',
+    b'{"row": {"run": "1", "status": "ok"}}\n',            # an index that is not an integer
+    b'{"row": {"run": true, "status": "ok"}}\n',
+    b'{"row": {"run": 2}}\n',                               # no status
+    b'{"row": [1, 2]}\n[]\n"text"\n3\nnull\n',            # JSON, but no journal entry
+    b'\xff\xfe not UTF-8 \x80\n',
+    b'[' * 100_000 + b'\n',                                  # nested past the parser's recursion limit
+])
+def test_resume_skips_damaged_journal_lines_and_keeps_the_good_rows(tmp_path, damage):
+    table = Table(tmp_path, {"digest": "d"})
+    table.add({"run": 0, "status": "ok", "error": None, "run_dir": "runs/0"})
+    table.close()
+    with open(tmp_path / JOURNAL, "ab") as f:
+        f.write(damage)
+    rows = resumed(tmp_path / JOURNAL, "d", runs=3)
+    assert sorted(rows) == [0]                     # the damaged line's run is run again
+
+
+def test_resume_refuses_a_journal_without_a_header(tmp_path):
+    (tmp_path / JOURNAL).write_bytes(b'\x00' * 64)
+    with pytest.raises(BadUsageError, match=r"holds a different sweep \(spec digest \?"):
+        resumed(tmp_path / JOURNAL, "d", runs=3)
 
 
 def test_csv_quotes_error_messages():

@@ -24,7 +24,10 @@ Exit code 0 if the run reached the stop time, 1 if the engine failed, 2 bad inpu
 Standalone: needs only the engine package, not triwheel.
 """
 
+from __future__ import annotations
+
 import argparse
+import importlib.util
 import json
 import math
 import os
@@ -49,6 +52,40 @@ class BadInput(Exception):
     pass
 
 
+#: The Python package each engine needs.
+PACKAGES = {"libcosim": "libcosimpy", "ecos": "ecospy", "fmpy-ssp": "fmpy"}
+#: Longest run [s] of simulated time, as in triwheel (24 h).
+MAX_RUN_S = 86400.0
+
+
+def seconds(text: str) -> float:
+    """An option's time in seconds: a finite number (argparse names the option when it is not)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a finite number of seconds")
+    return value
+
+
+def attribute(el, name: str, where) -> str:
+    """The attribute ``name`` of the XML element ``el``, which the file must have."""
+    value = el.get(name)
+    if value is None:
+        raise BadInput(f"{where}: <{el.tag.rpartition('}')[2]}> has no {name}")
+    return value
+
+
+def number(el, name: str, where, default: str | None = None) -> float:
+    """A finite number from the attribute ``name`` of ``el``."""
+    text = el.get(name, default)
+    try:
+        return seconds(text if text is not None else attribute(el, name, where))
+    except argparse.ArgumentTypeError:
+        raise BadInput(f"{where}: <{el.tag.rpartition('}')[2]}> {name}={text!r} is not a finite number") from None
+
+
 def read_ssp(path: Path) -> dict:
     """Name, start/stop time, base step, components (name, FMU bytes reader, step) and parameter set names."""
     with zipfile.ZipFile(path) as zf:
@@ -56,24 +93,25 @@ def read_ssp(path: Path) -> dict:
         comps = []
         for el in root.findall("ssd:System/ssd:Elements/ssd:Component", NS):
             hint = el.find("ssd:Annotations/ssc:Annotation/osp:StepSizeHint", NS)
-            md = ET.fromstring(zipfile.ZipFile(zf.open(el.get("source"))).read("modelDescription.xml"))
-            comps.append({"name": el.get("name"), "step": float(hint.get("value")) if hint is not None else None,
+            md = ET.fromstring(zipfile.ZipFile(zf.open(attribute(el, "source", path))).read("modelDescription.xml"))
+            comps.append({"name": attribute(el, "name", path),
+                          "step": number(hint, "value", path) if hint is not None else None,
                           "outputs": [v.get("name") for v in md.iter("ScalarVariable")
                                       if v.get("causality") == "output" and v.find("Real") is not None]})
         # parameter sets inline, and in the .ssv files the bindings name
-        sets = {p.get("name") for p in root.iter(f"{{{NS['ssv']}}}ParameterSet") if p.get("name")}
+        sets = {p.get("name", "") for p in root.iter(f"{{{NS['ssv']}}}ParameterSet")} - {""}
         for binding in root.iter(f"{{{NS['ssd']}}}ParameterBinding"):
-            if binding.get("source"):
-                name = ET.fromstring(zf.read(binding.get("source"))).get("name")
-                sets.update([name] if name else [])
-    sets = sorted(sets)
+            source = binding.get("source")
+            if source:
+                sets.add(ET.fromstring(zf.read(source)).get("name", ""))
+    names = sorted(sets - {""})
     exp = root.find("ssd:DefaultExperiment", NS)
     algo = root.find("ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation/osp:Algorithm/osp:FixedStepAlgorithm", NS)
     if algo is None:
         raise BadInput(f"{path}: no base step (osp:FixedStepAlgorithm baseStepSize); libcosim crashes without it")
-    return {"name": root.get("name"), "start": float(exp.get("startTime", "0")) if exp is not None else 0.0,
-            "stop": float(exp.get("stopTime")) if exp is not None and exp.get("stopTime") else None,
-            "base_step": float(algo.get("baseStepSize")), "components": comps, "parameter_sets": sets}
+    return {"name": root.get("name"), "start": number(exp, "startTime", path, "0") if exp is not None else 0.0,
+            "stop": number(exp, "stopTime", path) if exp is not None and exp.get("stopTime") else None,
+            "base_step": number(algo, "baseStepSize", path), "components": comps, "parameter_sets": names}
 
 
 def read_osp(path: Path) -> dict:
@@ -82,8 +120,14 @@ def read_osp(path: Path) -> dict:
 
     def num(tag, default=None):
         el = root.find(f"msmi:{tag}", NS)
-        return float(el.text) if el is not None else default
-    comps = [{"name": s.get("name"), "step": float(s.get("stepSize")) if s.get("stepSize") else None, "outputs": None}
+        if el is None:
+            return default
+        try:
+            return seconds(el.text or "")
+        except argparse.ArgumentTypeError:
+            raise BadInput(f"{path}: <{tag}> {el.text!r} is not a finite number") from None
+    comps = [{"name": attribute(s, "name", path), "outputs": None,
+              "step": number(s, "stepSize", path) if s.get("stepSize") else None}
              for s in root.findall("msmi:Simulators/msmi:Simulator", NS)]
     if num("BaseStepSize") is None:
         raise BadInput(f"{path}: no BaseStepSize")
@@ -92,6 +136,8 @@ def read_osp(path: Path) -> dict:
 
 
 def ticks(value, base, what):
+    if not (math.isfinite(value / base) and value > 0):
+        raise BadInput(f"{what} {value!r} s is not a positive whole multiple of the base step {base!r} s")
     n = round(value / base)
     if n < 1 or abs(n * base - value) > 1e-9 * value:
         raise BadInput(f"{what} {value!r} s is not a positive whole multiple of the base step {base!r} s")
@@ -246,16 +292,20 @@ def run_fmpy_ssp(system_path: Path, info: dict, K: int, every: int, writer_for, 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("engine", choices=("libcosim", "ecos", "fmpy-ssp"))
+    parser.add_argument("engine", choices=tuple(PACKAGES))
     parser.add_argument("--system", type=Path, help="the .ssp (default: the one in this folder) or, for "
                         "libcosim, OspSystemStructure.xml")
-    parser.add_argument("--t-end", type=float, help="stop time [s] (default: the system's)")
-    parser.add_argument("--record-interval", type=float, default=0.01, help="seconds between rows (default 0.01)")
+    parser.add_argument("--t-end", type=seconds, help="stop time [s] (default: the system's)")
+    parser.add_argument("--record-interval", type=seconds, default=0.01, help="seconds between rows (default 0.01)")
     parser.add_argument("--parameter-set", help="Ecos: the parameter set to apply (default: the only one in the file)")
-    parser.add_argument("--step", type=float, help="fmpy-ssp: the one step size of every FMU (default: the base step)")
+    parser.add_argument("--step", type=seconds, help="fmpy-ssp: the one step size of every FMU (default: the base step)")
     parser.add_argument("--out", type=Path, help="results directory (default: results-<engine>)")
     args = parser.parse_args(argv)
     try:
+        package = PACKAGES[args.engine]
+        if importlib.util.find_spec(package) is None:
+            raise BadInput(f"{args.engine} needs the Python package {package} in this Python "
+                           f"({sys.executable}): pip install {package}")
         path = args.system
         if path is None:
             found = sorted(HERE.glob("*.ssp"))
@@ -264,10 +314,16 @@ def main(argv=None) -> int:
             path = found[0]
         if not path.is_file():
             raise BadInput(f"{path}: not found")
-        info = read_osp(path) if path.suffix.lower() == ".xml" else read_ssp(path)
+        try:
+            info = read_osp(path) if path.suffix.lower() == ".xml" else read_ssp(path)
+        except (zipfile.BadZipFile, ET.ParseError, KeyError, OSError, RecursionError) as exc:
+            raise BadInput(f"{path}: not a readable system file ({type(exc).__name__}: {exc})") from None
+        if not info["base_step"] > 0:
+            raise BadInput(f"{path}: base step {info['base_step']!r} s must be > 0")
         t_end = args.t_end if args.t_end is not None else info["stop"]
-        if t_end is None or not t_end > info["start"]:
-            raise BadInput(f"stop time {t_end!r} s must be > the start time {info['start']!r} s")
+        if t_end is None or not info["start"] < t_end <= info["start"] + MAX_RUN_S:
+            raise BadInput(f"stop time {t_end!r} s must be > the start time {info['start']!r} s and at most "
+                           f"{MAX_RUN_S:g} s after it")
         K = ticks(t_end - info["start"], info["base_step"], "run length")
         every = ticks(args.record_interval, info["base_step"], "record interval")
         if K % every:
