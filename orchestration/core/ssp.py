@@ -126,8 +126,8 @@ def _read_parameter_set(pset: ET.Element, where: str, origin: str) -> dict[str, 
     return values
 
 
-def read_system(path: StrPath) -> tuple[System, dict[str, dict[str, tuple[str, str]]]]:
-    """Read an SSP system: returns (System, connector declarations {component: {name: (kind, type)}})."""
+def read_system(path: StrPath) -> tuple[System, dict[str, dict[str, tuple[str, ...]]]]:
+    """Read an SSP system: returns (System, connector declarations {component: {name: (kind, type[, unit])}})."""
     path = Path(path)
     origin = str(path)
     data, base, _ = _load_ssd_bytes(path)
@@ -142,7 +142,7 @@ def read_system(path: StrPath) -> tuple[System, dict[str, dict[str, tuple[str, s
         raise BadSystemError(f"{origin}: ssd:System is missing")
     sys_name = system.get("name") or root.get("name") or path.stem
     comps: list[Component] = []
-    connectors: dict[str, dict[str, tuple[str, str]]] = {}
+    connectors: dict[str, dict[str, tuple[str, ...]]] = {}
     elements = system.find("ssd:Elements", NS)
     if elements is None or not len(elements):
         raise BadSystemError(f"{origin}: ssd:System/ssd:Elements has no component")
@@ -157,7 +157,7 @@ def read_system(path: StrPath) -> tuple[System, dict[str, dict[str, tuple[str, s
         if source.lower().startswith(URL_SCHEMES):
             raise BadSystemError(f"{origin}: {where}: FMU source {source!r} is a URL; only files are supported "
                                  "(download the FMU and name its path)")
-        decl: dict[str, tuple[str, str]] = {}
+        decl: dict[str, tuple[str, ...]] = {}
         for conn in elem.findall("ssd:Connectors/ssd:Connector", NS):
             cname = _attr(conn, "name", f"{where}: ssd:Connector", origin)
             kind = _attr(conn, "kind", f"{where}: connector {cname}", origin)
@@ -165,7 +165,9 @@ def read_system(path: StrPath) -> tuple[System, dict[str, dict[str, tuple[str, s
             if len(typed) != 1:
                 raise BadSystemError(f"{origin}: {where}: connector {cname!r} needs a type "
                                      "(ssc:Real, ssc:Integer, ssc:Boolean or ssc:String)")
-            decl[cname] = (kind, typed[0])
+            unit = conn.find(f"ssc:{typed[0]}", NS)
+            # (kind, type) or, when the connector names its unit, (kind, type, unit)
+            decl[cname] = (kind, typed[0]) + ((unit.get("unit"),) if unit is not None and unit.get("unit") else ())
         params: dict[str, Any] = {}
         for binding in elem.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
             pset: ET.Element | None
@@ -217,12 +219,19 @@ def read_system(path: StrPath) -> tuple[System, dict[str, dict[str, tuple[str, s
                              "osp:Algorithm/osp:FixedStepAlgorithm baseStepSize)")
     if not base_step > 0:
         raise BadSystemError(f"{origin}: base step {base_step!r} s must be > 0")
-    result = System(sys_name, tuple(comps), tuple(conns), base_step, start, stop, origin)
+    result = System(sys_name, tuple(comps), tuple(conns), base_step, start, stop, origin, connectors)
     check_structure(result, connectors)
     return result, connectors
 
 
-def check_structure(system: System, connectors: dict[str, dict[str, tuple[str, str]]]) -> None:
+def declared_connectors(system: System) -> dict[str, dict[str, tuple[str, ...]]]:
+    """The connectors to check against the FMUs: those the system file declares and, where it
+    declares none, those of the system's connections."""
+    return {name: {**connected, **system.connectors.get(name, {})}
+            for name, connected in connected_connectors(system).items()}
+
+
+def check_structure(system: System, connectors: dict[str, dict[str, tuple[str, ...]]]) -> None:
     """Problems the file shows on its own (all reported together): connectors, step sizes, double feeds."""
     problems: list[str] = []
     try:
@@ -232,7 +241,7 @@ def check_structure(system: System, connectors: dict[str, dict[str, tuple[str, s
     fed: dict[tuple[str, str], Connection] = {}
     for conn in system.connections:
         ends = ((conn.start_component, conn.start_variable, "output"), (conn.end_component, conn.end_variable, "input"))
-        types = []
+        types, units = [], []
         for comp, var, kind in ends:
             decl = connectors.get(comp)
             if decl is None:
@@ -243,8 +252,11 @@ def check_structure(system: System, connectors: dict[str, dict[str, tuple[str, s
                 if decl[var][0] not in (kind, "inout") and not (kind == "output" and decl[var][0] == "parameter"):
                     problems.append(f"connection {conn}: connector {comp}.{var} is {decl[var][0]}, expected {kind}")
                 types.append(decl[var][1])
+                units.append(decl[var][2] if len(decl[var]) > 2 else None)
         if len(types) == 2 and types[0] != types[1]:
             problems.append(f"connection {conn}: type mismatch ({types[0]} -> {types[1]})")
+        elif len(units) == 2 and None not in units and units[0] != units[1]:
+            problems.append(f"connection {conn}: unit mismatch ({units[0]} -> {units[1]})")
         key = (conn.end_component, conn.end_variable)
         if key in fed:
             problems.append(f"input {key[0]}.{key[1]} is fed twice: by {fed[key]} and by {conn}")
@@ -328,9 +340,9 @@ def system_to_xml(system: System, connectors: Connectors,
 
 
 def connected_connectors(system: System,
-                         types: dict[tuple[str, str], str] | None = None) -> dict[str, dict[str, tuple[str, str]]]:
+                         types: dict[tuple[str, str], str] | None = None) -> dict[str, dict[str, tuple[str, ...]]]:
     """Connector declarations for every connected variable: {component: {name: (kind, type)}}."""
-    out: dict[str, dict[str, tuple[str, str]]] = {c.name: {} for c in system.components}
+    out: dict[str, dict[str, tuple[str, ...]]] = {c.name: {} for c in system.components}
     for conn in system.connections:
         t = (types or {}).get((conn.start_component, conn.start_variable), "Real")
         out[conn.start_component][conn.start_variable] = ("output", t)

@@ -4,6 +4,8 @@ This is what an SSP file describes (``ssp.py`` reads and writes it); the executi
 (``execution.py``) runs any :class:`System` without knowing what its components are.
 """
 
+import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from math import isfinite
 from typing import Any
@@ -13,6 +15,9 @@ from .errors import BadSystemError
 #: Relative tolerance of "a whole multiple of the step": the decimal step sizes of system
 #: files (0.001, 0.01, 0.1) are not exact in binary, so 0.1 / 0.001 is 100.00000000000001.
 STEP_RATIO_TOLERANCE = 1e-9
+#: A component name: letters, digits, "_" and "-" (no ".", ",", quote, space or "="): it heads the
+#: results' columns ("name.variable", comma-separated) and is addressed as "name.parameter=value".
+COMPONENT_NAME = re.compile(r"[^\W][\w\-]*")
 
 
 def whole_steps(duration: float, step: float) -> int | None:
@@ -60,6 +65,16 @@ class System:
     start_time: float = 0.0
     stop_time: float | None = None
     origin: str = "<built-in>"
+    #: The connectors the system file declares, {component: {name: (kind, type[, unit])}}: checked
+    #: against the FMUs with those of its connections (empty for a system built in code).
+    connectors: Mapping[str, Mapping[str, tuple[str, ...]]] = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for c in self.components:
+            if not COMPONENT_NAME.fullmatch(c.name):
+                raise BadSystemError(f"{self.origin}: component name {c.name!r}: expected letters, digits, '_' or "
+                                     "'-' (it heads the results' columns as name.variable and is set as "
+                                     "name.parameter=value)")
 
     def component(self, name: str) -> Component:
         for c in self.components:

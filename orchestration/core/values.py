@@ -125,5 +125,8 @@ def parse_assignments(texts: Iterable[str], types: dict[str, dict[str, str]],
         if param not in types[comp]:
             raise BadValueError(f"{option} {text!r}: {comp} has no parameter {param!r} "
                                 f"(parameters: {', '.join(types[comp])})")
+        if not value.strip():
+            raise BadValueError(f"{option} {text!r}: no value (an empty value is not the default: to keep "
+                                f"{comp}.{param}'s value, leave the {option} out)")
         out.setdefault(comp, {})[param] = parse(value, types[comp][param], f"{option} {comp}.{param}")
     return out

@@ -66,9 +66,26 @@ class FmuFile:
     folder: str                     # the extraction, removed at exit
     hooks: ImporterHooks = NO_HOOKS
     variables: dict[str, Any] = field(init=False, repr=False, compare=False)
+    input_names: tuple[str, ...] = field(init=False, repr=False, compare=False)
+    output_names: tuple[str, ...] = field(init=False, repr=False, compare=False)
+    #: {output: the inputs it depends on directly}; None where the FMU declares no dependencies
+    #: attribute (the output may depend on every input, FMI 2.0)
+    dependencies: dict[str, tuple[str, ...] | None] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "variables", {v.name: v for v in self.md.modelVariables})
+        variables = self.md.modelVariables
+        object.__setattr__(self, "variables", {v.name: v for v in variables})
+        object.__setattr__(self, "input_names", tuple(v.name for v in variables if v.causality == "input"))
+        object.__setattr__(self, "output_names", tuple(v.name for v in variables if v.causality == "output"))
+        object.__setattr__(self, "dependencies", {
+            u.variable.name: None if u.dependencies is None else tuple(d.name for d in u.dependencies)
+            for u in self.md.outputs})
+
+    def unit(self, name: str) -> str | None:
+        """The unit of variable ``name`` (its own, else its declared type's); None if it has none."""
+        v = self.variables[name]
+        unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
+        return str(unit) if unit else None
 
     @property
     def model_identifier(self) -> str:

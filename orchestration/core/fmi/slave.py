@@ -59,12 +59,8 @@ class FmuSlave:
         self.name, self.file = name, fmu
         self.path, self.md, self.variables = fmu.path, fmu.md, fmu.variables
         self.capabilities = Capabilities(step_invariant=fmu.step_invariant, partial_inputs=True)
-        # no dependencies attribute: the output may depend on every input (FMI 2.0)
-        self.dependencies: dict[str, tuple[str, ...] | None] = {u.variable.name: (None if u.dependencies is None
-                                               else tuple(d.name for d in u.dependencies))
-                             for u in self.md.outputs}
-        self.input_names = tuple(v.name for v in self.md.modelVariables if v.causality == "input")
-        self.output_names = tuple(v.name for v in self.md.modelVariables if v.causality == "output")
+        self.dependencies = fmu.dependencies
+        self.input_names, self.output_names = fmu.input_names, fmu.output_names
         self.parameters = dict(parameters)
         self.messages: list[tuple[str, str]] = []
         self._calls: StepCalls | None = None

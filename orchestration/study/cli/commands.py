@@ -168,8 +168,7 @@ def _print_fmu(fmu) -> None:
 
 def validate(args) -> int:
     with interrupts.importing():
-        from ...core.fmi import load_fmus, validate_system
-        from ..section_v.run import check_options, fmu_library, with_fmus
+        from ..section_v.run import check_run, fmu_library, with_fmus
     target = Path(args.target) if args.target else None
     library = fmu_library()
     if target is not None and target.suffix.lower() == ".fmu":
@@ -182,10 +181,10 @@ def validate(args) -> int:
             raise BadSystemError(f"{target}: " + "; ".join(problems))
         print(f"{target}: valid")
         return 0
-    system, connectors = load(target)
+    system, _ = load(target)
     system = with_fmus(system, args.fmu_dir, log=lambda text: _note(args, text))
-    check_options(system)
-    for warning in validate_system(system, connectors, load_fmus(system, library)):
+    checked = check_run(system, library=library, coupling=args.coupling, check_fmus=True)
+    for warning in checked.warnings:
         _note(args, f"warning: {warning}")
     print(f"{system.origin}: valid ({len(system.components)} components, {len(system.connections)} connections)")
     return 0
@@ -199,10 +198,9 @@ def export(args) -> int:
         from ..section_v.run import check_run
     system, library = _prepared(args, in_process=False)
     check_run(system, library=library)          # what run refuses is not exported either
-    _, connectors = load(_system_path(args))
     out = args.out if args.out is not None else default_folder("bundle", system.name)
     with results_folder(out, "export", args.overwrite, inputs=[p for p in [_system_path(args)] if p]) as out:
-        bundle = export_bundle(system, out, library, connectors, exact_rates=args.exact_rates,
+        bundle = export_bundle(system, out, library, system.connectors, exact_rates=args.exact_rates,
                                parameter_files=args.parameter_files)
     print(f"bundle {bundle.out_dir}:")
     for label, path in (("SSP", bundle.ssp), ("libcosim", bundle.osp), ("runner", bundle.runner),

@@ -52,6 +52,12 @@ def _nonempty_path(text: str) -> Path:
     return Path(text)
 
 
+def _nonempty_text(text: str) -> str:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a value, got an empty one")
+    return text
+
+
 def _common(parser, out_help=None, overwrite=True) -> None:
     group = parser.add_argument_group("output")
     group.add_argument("-q", "--quiet", action="store_true", help="print only errors and the result")
@@ -121,6 +127,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     val = command("validate", "fmpy's validation of the FMUs plus every check of the system")
     val.add_argument("target", nargs="?", help="an .fmu, or an SSP file or folder (default: Section V)")
+    val.add_argument("--coupling", choices=("sampled", "jacobi"), default="sampled",
+                     help="the coupling the system must have an order for (default: sampled, as run)")
     _fmu_dir(val)
     _common(val, overwrite=False)
 
@@ -182,7 +190,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _cluster(parser) -> None:
-    parser.add_argument("--scheduler", metavar="ADDR",
+    parser.add_argument("--scheduler", metavar="ADDR", type=_nonempty_text,
                         help="address of an existing Dask scheduler, e.g. tcp://10.0.0.5:8786 "
                              "(default: a local cluster of process workers)")
     parser.add_argument("--workers", type=int, metavar="N",

@@ -27,7 +27,7 @@ from ...core.execution import Execution
 from ...core.fmi import FmuLibrary, FmuSlave, load_fmus, validate_system
 from ...core.recorder import ArrayRecorder, CsvRecorder
 from ...core.slave import CRITICAL
-from ...core.ssp import SSD_NAME, connected_connectors, write_ssd
+from ...core.ssp import SSD_NAME, declared_connectors, write_ssd
 from ...core.system import whole_steps
 from .. import interrupts
 from ..errors import BadUsageError
@@ -132,9 +132,10 @@ def check_options(system, t_end=None, record_interval=DEFAULT_RECORD_INTERVAL, c
 
 
 def check_run(system, t_end=None, record_interval=DEFAULT_RECORD_INTERVAL, in_process=False,
-              library: FmuLibrary | None = None, coupling="sampled") -> CheckedRun:
+              library: FmuLibrary | None = None, coupling="sampled", check_fmus=False) -> CheckedRun:
     """Every check of a run, none of which writes anything: :func:`check_options` and, for an FMU
-    run, the FMUs against the system (each loaded once through ``library``)."""
+    run, the FMUs against the system (each loaded once through ``library``), its connectors and
+    ``coupling``; ``check_fmus``: fmpy's validation of each FMU file too."""
     t_end, every = check_options(system, t_end, record_interval, coupling)
     if in_process:
         unknown = [c for c in system.components if c.kind not in KINDS]
@@ -143,7 +144,7 @@ def check_run(system, t_end=None, record_interval=DEFAULT_RECORD_INTERVAL, in_pr
                                  f"{unknown[0].kind!r} (known: {', '.join(KINDS)})")
         return CheckedRun(t_end, every, {}, ())
     fmus = load_fmus(system, library or fmu_library())
-    warnings = validate_system(system, connected_connectors(system), fmus, check_fmus=False)
+    warnings = validate_system(system, declared_connectors(system), fmus, check_fmus=check_fmus, coupling=coupling)
     return CheckedRun(t_end, every, fmus, tuple(warnings))
 
 

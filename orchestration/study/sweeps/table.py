@@ -165,7 +165,8 @@ def read_journal(path: Path) -> tuple[dict[str, Any], dict[int, dict[str, Any]]]
     short by a kill, damage, text that is not UTF-8) is skipped: its run is simply run again."""
     header: dict[str, Any] = {}
     rows: dict[int, dict[str, Any]] = {}
-    for line in read_bounded(path, MAX_JOURNAL_BYTES, what="sweep journal", error=BadUsageError).decode("utf-8", "replace").splitlines():
+    data = read_bounded(path, MAX_JOURNAL_BYTES, what="sweep journal", error=BadUsageError)
+    for line in data.decode("utf-8", "replace").splitlines():
         try:
             obj = json.loads(line)
         except (ValueError, RecursionError):

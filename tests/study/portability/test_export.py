@@ -29,9 +29,10 @@ def test_ssp_reads_back_as_the_exported_system(soft_bundle):
     assert system.base_step == 0.001 and system.stop_time == 45.0
     assert system.component("DynamicController").parameters == {"K_s2": 5.0}
     assert system.connections == original.connections
-    for conn in system.connections:     # every connected variable is declared, typed
-        assert connectors[conn.start_component][conn.start_variable] == ("output", "Real")
-        assert connectors[conn.end_component][conn.end_variable] == ("input", "Real")
+    for conn in system.connections:     # every connected variable is declared, typed, with its unit
+        kind, vtype, unit = connectors[conn.start_component][conn.start_variable]
+        assert (kind, vtype) == ("output", "Real") and connectors[conn.end_component][conn.end_variable] == (
+            "input", "Real", unit)
     with zipfile.ZipFile(soft_bundle.ssp) as zf:
         names = set(zf.namelist())
         ssd = zf.read("SystemStructure.ssd").decode()

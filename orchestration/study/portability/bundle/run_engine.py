@@ -298,7 +298,8 @@ def main(argv=None) -> int:
     parser.add_argument("--t-end", type=seconds, help="stop time [s] (default: the system's)")
     parser.add_argument("--record-interval", type=seconds, default=0.01, help="seconds between rows (default 0.01)")
     parser.add_argument("--parameter-set", help="Ecos: the parameter set to apply (default: the only one in the file)")
-    parser.add_argument("--step", type=seconds, help="fmpy-ssp: the one step size of every FMU (default: the base step)")
+    parser.add_argument("--step", type=seconds,
+                        help="fmpy-ssp: the one step size of every FMU (default: the base step)")
     parser.add_argument("--out", type=Path, help="results directory (default: results-<engine>)")
     args = parser.parse_args(argv)
     try:
