@@ -6,6 +6,7 @@ loads no numpy, matplotlib, scipy or dask); a command's code is imported when it
 """
 
 import argparse
+import io
 import signal
 import sys
 from pathlib import Path
@@ -226,8 +227,17 @@ def _error(exc) -> str:
     return f"triwheel: error: {exc}"
 
 
+def _tolerant_output() -> None:
+    """Paths that are not UTF-8 (Python holds their bytes as surrogates) print as their own bytes
+    on stdout (a script can use them) and escaped on stderr, in any locale, instead of failing."""
+    for stream, errors in ((sys.stdout, "surrogateescape"), (sys.stderr, "backslashreplace")):
+        if isinstance(stream, io.TextIOWrapper):
+            stream.reconfigure(errors=errors)
+
+
 def _main(argv) -> int:
     try:
+        _tolerant_output()
         interrupts.forget()
         interrupts.install()            # SIGTERM too: rows flushed, summary written, temp folders removed
         args = build_parser().parse_args(argv)

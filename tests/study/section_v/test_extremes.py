@@ -1,6 +1,7 @@
 """Extreme values and write failures end with a clear message and a summary that says what happened."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -122,3 +123,22 @@ def test_a_sweep_larger_than_the_cap_is_refused(tmp_path, capsys):
                        '"DynamicController.K_s1" = { range = { start = 1.0, stop = 1000.0, step = 1.0 } }\n')
     assert main(["sweep", str(product), "--out", str(tmp_path / "p")]) == 2
     assert "1000000 runs: more than the limit" in capsys.readouterr().err
+
+
+def test_a_system_and_results_folder_named_with_non_utf8_bytes(fmu_dir, tmp_path):
+    import shutil
+
+    from triwheel.study.section_v.scenario import section_v_path
+    system = tmp_path / os.fsdecode(b"system-\xff")              # how Python holds a non-UTF-8 file name
+    shutil.copytree(section_v_path(), system)
+    out = tmp_path / os.fsdecode(b"out-\xfe")
+    env = {**os.environ, "LC_ALL": "C.UTF-8", "PYTHONUTF8": "0"}   # a UTF-8 locale: strict stdout by default
+    for attempt in range(2):               # the second time into the same folder: --overwrite, no traceback
+        proc = subprocess.run([sys.executable, "-m", "triwheel", "run", os.fsencode(system), "--fmu-dir",
+                               str(fmu_dir), "--t-end", "0.1", "--out", os.fsencode(out)]
+                              + (["--overwrite"] if attempt else []), capture_output=True, env=env, timeout=120)
+        assert proc.returncode == 0 and b"Traceback" not in proc.stderr, proc.stderr
+        assert os.fsencode(out) + b"\n" in proc.stdout          # the path printed as its own bytes
+        (out / "results.csv").unlink()
+    summary = _strict_json((out / "summary.json").read_text())
+    assert summary["status"] == "ok" and summary["t_reached_s"] == 0.1
