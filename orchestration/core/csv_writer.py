@@ -5,11 +5,14 @@ one header line, then rows of ``COLUMNS`` native float64 values, and writes the 
 rows arrive, flushing after every chunk. At end of input it writes what is left, closes the
 file, writes :data:`DONE` to stdout and exits 0.
 It needs only the standard library (no package import, no site), so it starts in ~15 ms,
-and it formats on a core of its own while the co-simulation runs. Ctrl-C does not reach it
-(own session): the recorder closes its input and it finishes the file.
+and it formats on a core of its own while the co-simulation runs. It ignores SIGINT, SIGTERM
+and SIGHUP (it has a session of its own, but a service manager signals every process of the
+service): it ends when its input does, so the recorder, or the end of the recorder's process,
+decides when the file is complete.
 """
 
 import os
+import signal
 import sys
 from array import array
 from typing import IO, Sequence
@@ -54,6 +57,9 @@ def serve(source: IO[bytes], sink: IO[str], columns: int) -> None:
 
 
 def main(argv: Sequence[str]) -> int:
+    for signum in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)):
+        if signum is not None:
+            signal.signal(signum, signal.SIG_IGN)
     path, columns = argv[1], int(argv[2])
     with open(path, "w", newline="\n") as sink:
         serve(sys.stdin.buffer, sink, columns)

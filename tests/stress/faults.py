@@ -2,15 +2,17 @@
 
 Not part of the default test run (it takes many minutes). Usage:
 
-    python3 tests/stress/faults.py [--signals 100] [--rounds 20] [--sweeps 2] [--seed 0]
+    python3 tests/stress/faults.py [--signals 100] [--group-signals 100] [--rounds 20] [--sweeps 2] [--seed 0]
 
-- signals: FMU runs (``--t-end 900``: a loop of about 5 s here) sent SIGINT or SIGTERM at a
-  random moment: a quarter in the first 3 s of start-up, the others within 3 s of the run taking
+- signals: FMU runs (``--t-end 900``: a loop of about 5 s here) sent SIGINT, SIGTERM or SIGHUP at
+  a random moment: a quarter in the first 3 s of start-up, the others within 3 s of the run taking
   its folder, so that every signal comes before the run's end (a signal after the command has
-  returned is ignored: the exit code is the command's). Each must end 130 or 143 with no traceback;
-  once the run has taken its folder, summary.json says "interrupted" with the signal and
+  returned is ignored: the exit code is the command's). Each must end 130, 143 or 129 with no
+  traceback; once the run has taken its folder, summary.json says "interrupted" with the signal and
   results.csv ends in a complete row at ``t_last_row_s``; no temporary folder is left (checked
   after each run), nor a lock file in the run's folder.
+- group signals: the same, with SIGTERM or SIGHUP sent to the run's whole process group (as a
+  service manager stops a service, or a terminal hangs up), the CSV writer process included.
 - rounds: three first runs started together into a fresh FMU folder: all exit 0 and write
   the same CSV.
 - sweeps: an 8-run sweep on 2 local workers whose worker processes are all killed twice
@@ -33,7 +35,9 @@ from collections import Counter
 from pathlib import Path
 
 SCRIPT = Path(sys.executable).with_name("triwheel")
-CLI = [str(SCRIPT)] if SCRIPT.is_file() else [sys.executable, "-m", "triwheel.study.cli.entry"]
+CLI = [str(SCRIPT)] if SCRIPT.is_file() else [sys.executable, "-m", "triwheel"]
+#: The exit code each signal must end a run with.
+EXIT_OF = {signal.SIGINT: 130, signal.SIGTERM: 143, signal.SIGHUP: 129}
 
 
 def _check_interrupted(out: Path, code: int, err: str) -> str:
@@ -42,13 +46,13 @@ def _check_interrupted(out: Path, code: int, err: str) -> str:
         return "traceback: " + err[-300:]
     if (out / ".triwheel.lock").exists():
         return "the lock file is left in the results folder"
-    if code not in (130, 143):
+    if code not in EXIT_OF.values():
         return f"exit {code}: {err[-300:]}"
     summary_file = out / "summary.json"
     if not summary_file.exists():
         return ""                                  # before the run took the folder: nothing written
     summary = json.loads(summary_file.read_text())
-    want = "interrupted (SIGINT)" if code == 130 else "interrupted (SIGTERM)"
+    want = f"interrupted ({next(s.name for s, c in EXIT_OF.items() if c == code)})"
     if summary.get("status") != "interrupted" or summary.get("error") != want:
         return f"summary says {summary.get('status')!r} / {summary.get('error')!r}, exit {code}"
     lines = (out / "results.csv").read_text().splitlines() if (out / "results.csv").exists() else []
@@ -60,28 +64,47 @@ def _check_interrupted(out: Path, code: int, err: str) -> str:
     return ""
 
 
-def signals(n, fmus, work, rng):
+def _group_alive(pgid: int, wait_s: float = 2.0) -> bool:
+    """True if a process of group ``pgid`` is still alive ``wait_s`` after its leader ended."""
+    deadline = time.monotonic() + wait_s
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(pgid, 0)
+        except ProcessLookupError:
+            return False
+        time.sleep(0.05)
+    return True
+
+
+def signals(n, fmus, work, rng, group=False):
+    """``n`` runs, each sent one signal (to its process group with ``group``)."""
     counts, problems = Counter(), []
-    scratch = work / "scratch"
+    scratch = work / ("group-scratch" if group else "scratch")
     scratch.mkdir()
     env = {**os.environ, "TMPDIR": str(scratch)}
     for i in range(n):
         out = work / f"sig{i}"
-        sig = rng.choice((signal.SIGINT, signal.SIGTERM))
+        sig = rng.choice((signal.SIGTERM, signal.SIGHUP) if group else tuple(EXIT_OF))
         in_start_up = i % 4 == 0                   # a quarter in start-up, the rest while the run runs
         delay = rng.uniform(0.2, 3.0) if in_start_up else rng.uniform(0.0, 3.0)
         proc = subprocess.Popen(CLI + ["run", "--t-end", "900", "--fmu-dir", str(fmus), "--out", str(out),
-                                       "--no-progress"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+                                       "--no-progress"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env,
+                                start_new_session=group)
         if not in_start_up:                        # from the moment the run has taken its folder
             while proc.poll() is None and not (out / "summary.json").exists():
                 time.sleep(0.01)
         time.sleep(delay)
         if proc.poll() is None:
-            proc.send_signal(sig)
+            if group:
+                os.killpg(proc.pid, sig)           # the run leads its own group: every process of it
+            else:
+                proc.send_signal(sig)
         err = proc.communicate(timeout=300)[1].decode("utf-8", "replace")
         started = (out / "summary.json").exists()
         counts[f"exit {proc.returncode}" + ("" if started or proc.returncode == 0 else " (before the run)")] += 1
         problem = _check_interrupted(out, proc.returncode, err)
+        if group and _group_alive(proc.pid):
+            problem = (problem + "; " if problem else "") + "a process of the run's group is still alive"
         # checked after each run: the next run's first temporary folder would remove what a killed
         # process left, and hide it
         left = sorted(p.name for p in scratch.iterdir())
@@ -161,6 +184,7 @@ def sweep_kills(n, fmus, work):
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--signals", type=int, default=100)
+    ap.add_argument("--group-signals", type=int, default=100)
     ap.add_argument("--rounds", type=int, default=20)
     ap.add_argument("--sweeps", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
@@ -172,6 +196,8 @@ def main() -> int:
     report = {}
     t0 = time.monotonic()
     for name, count, part in (("signals", args.signals, lambda: signals(args.signals, fmus, work, rng)),
+                              ("group_signals", args.group_signals,
+                               lambda: signals(args.group_signals, fmus, work, rng, group=True)),
                               ("first_runs", args.rounds, lambda: first_runs(args.rounds, work)),
                               ("sweep_kills", args.sweeps, lambda: sweep_kills(args.sweeps, fmus, work))):
         if count:
