@@ -14,9 +14,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))     # the repository, for `tests`
 
-from tests.orchestration.study.test_section_v_in_process import REFERENCE, REFERENCE_COLUMNS, read_columns  # noqa: E402
-
-from triwheel.study.section_v.run import run_system
+from tests.study.section_v.test_in_process import REFERENCE, REFERENCE_COLUMNS, read_columns  # noqa: E402
+from triwheel.study.section_v.run import run_system  # noqa: E402
 from triwheel.study.section_v.scenario import section_v_system  # noqa: E402
 
 

@@ -5,20 +5,20 @@ Not a test. Run it under callgrind with N = 0 and N = 1000 and divide the differ
     valgrind --tool=callgrind python3 tests/stress/front_cycle.py build/fmus 0
     valgrind --tool=callgrind python3 tests/stress/front_cycle.py build/fmus 1000
 
-The calls go through the master's FmuSlave (with the _fmi2call extension where it is built).
+The calls go through the master's FmuSlave (its ctypes step calls).
 """
 
 import sys
 from pathlib import Path
 
-from triwheel.core.fmi.slave import FmuSlave
+from triwheel.core.fmi import FmuLibrary, FmuSlave
 
 INPUTS = ["varphi_3", "phi", "u1", "u2"]
 OUTPUTS = ["tau1", "tau2", "theta_hat1", "theta_hat2", "theta_hat3", "theta_hat4", "s1", "s2"]
 
 
 def main(fmus: Path, cycles: int) -> None:
-    slave = FmuSlave("DynamicController", fmus / "DynamicController.fmu", {})
+    slave = FmuSlave("DynamicController", FmuLibrary().load(fmus / "DynamicController.fmu"), {})
     slave.bind(INPUTS, OUTPUTS)
     slave.initialize(0.0)
     slave.do_step(0.0, 0.01)

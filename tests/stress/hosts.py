@@ -4,7 +4,7 @@ Not part of the default test run (minutes). Usage:
 
     python3 tests/stress/hosts.py [--runs 50] [--fmu-dir DIR] [--python 3.12 ...] [--together]
 
-Each run is one process of tests/portability/fmi_host.c in generic mode (it never calls
+Each run is one process of tests/study/portability/fmi_host.c in generic mode (it never calls
 finalizePythonInterpreter, as no third-party host does) with the environment `triwheel host-env`
 gives for that Python: 0.2 s of one FMU at its own step (generic_host.RUN_TIME). ``--together`` adds runs
 of all three FMUs
@@ -21,7 +21,7 @@ from collections import Counter
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-from tests.portability import generic_host  # noqa: E402
+from tests.study.portability import generic_host  # noqa: E402
 
 MODELS = ("Plant", "DynamicController", "KinematicCompensator")
 
