@@ -20,9 +20,9 @@ def _note(args, text: str) -> None:
         print(f"triwheel: {text}", file=sys.stderr)
 
 
-def _progress(args, unit="s") -> Progress:
+def _progress(args, unit="s", desc="") -> Progress:
     quiet = getattr(args, "quiet", False) or getattr(args, "no_progress", False)
-    return Progress(enabled=not quiet, verbose=getattr(args, "verbose", False), unit=unit)
+    return Progress(enabled=not quiet, verbose=getattr(args, "verbose", False), unit=unit, desc=desc)
 
 
 def _system_path(args):
@@ -229,11 +229,14 @@ def compare(args) -> int:
     out = args.out if args.out is not None else default_folder("compare", system.name)
     with results_folder(out, "compare", args.overwrite, inputs=[p for p in [_system_path(args)] if p]) as out:
         report = compare_engines(system, out, engines, checked.t_end, log=lambda text: _note(args, f"compare: {text}"),
-                                 library=library)
+                                 library=library, progress=lambda engine: _progress(args, desc=engine))
     print(table(report["rows"]))
     print(f"\nresults in {out}")
-    # a run that diverges is a result of the comparison, not a failure of the command
-    return 0 if any(r["status"] != "not run" for r in report["rows"]) else 1
+    # a run that diverges is a result of the comparison, not a failure of the command; an engine
+    # that ended without a result, or no engine run at all, is
+    ran = [r for r in report["rows"] if r["status"] != "not run"]
+    crashed = [r for r in ran if r["status"] == "failed" and r.get("t_reached_s") is None]
+    return 0 if ran and not crashed else 1
 
 
 def host_env(args) -> int:

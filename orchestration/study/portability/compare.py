@@ -17,7 +17,11 @@ import json
 import shutil
 import subprocess
 import sys
+import tempfile
+import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from ..errors import BadUsageError
 from ..outputs import save_figure, write_json, write_text
@@ -27,6 +31,8 @@ from ..text import number
 ENGINES = ("sampled", "jacobi", "libcosim", "ecos", "fmpy-ssp")
 #: Seconds an engine may take before it counts as failed (a 45 s run takes ~10 s in Ecos here).
 ENGINE_TIMEOUT_S = 900
+#: Seconds between two looks at an engine's results.csv for its progress.
+PROGRESS_POLL_S = 0.25
 
 
 def why_unavailable(engine: str) -> str:
@@ -108,23 +114,41 @@ def _xy(planner, t):
     return ref.x_rd, ref.y_rd
 
 
-def _run_triwheel(system, coupling, out, t_end, library) -> dict:
+def _run_triwheel(system, coupling, out, t_end, library, progress) -> dict:
     from ..section_v.run import run_system
-    result = run_system(system, out, t_end=t_end, coupling=coupling, library=library, figures=False)
+    result = run_system(system, out, t_end=t_end, coupling=coupling, library=library, figures=False,
+                        progress=progress)
     s = result.summary
     return {"status": s["status"], "error": s.get("error"), "wall_time_s": s["wall_time_s"],
             "t_reached_s": s["t_reached_s"], "steps": s["steps"]}
 
 
-def _run_bundle(bundle, engine, out, t_end) -> dict:
+def _run_bundle(bundle, engine, out, t_start, t_end, progress) -> dict:
+    """The bundle's runner for ``engine`` in its own process; its progress from the rows it has written."""
+    from ...core.recorder import last_row_time
     cmd = [sys.executable, str(bundle.runner), engine, "--out", str(out), "--t-end", repr(t_end)]
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=ENGINE_TIMEOUT_S, cwd=bundle.out_dir)
-    except subprocess.TimeoutExpired:
-        return {"status": "failed", "error": f"no result after {ENGINE_TIMEOUT_S} s"}
+    with tempfile.TemporaryFile() as stderr:            # a file: a chatty engine cannot fill a pipe and stall
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=stderr, cwd=bundle.out_dir)
+        deadline = time.monotonic() + ENGINE_TIMEOUT_S
+        try:
+            while proc.poll() is None:
+                if time.monotonic() > deadline:
+                    proc.kill()
+                    proc.wait()
+                    return {"status": "failed", "error": f"no result after {ENGINE_TIMEOUT_S} s"}
+                reached = last_row_time(out / "results.csv")
+                if reached is not None:
+                    progress.update(reached - t_start, t_end - t_start)
+                time.sleep(PROGRESS_POLL_S)
+        finally:
+            if proc.poll() is None:                     # interrupted: the engine goes too
+                proc.kill()
+                proc.wait()
+        stderr.seek(0)
+        err = stderr.read().decode("utf-8", "replace")
     path = out / "summary.json"
     if not path.is_file():
-        last = (proc.stderr.strip().splitlines() or [f"exit {proc.returncode}"])[-1]
+        last = (err.strip().splitlines() or [f"exit {proc.returncode}"])[-1]
         return {"status": "failed", "error": f"{engine} ended without a result ({last})"}
     s = json.loads(path.read_text())
     if proc.returncode < 0:
@@ -132,17 +156,20 @@ def _run_bundle(bundle, engine, out, t_end) -> dict:
     return s
 
 
-def compare(system, out_dir: Path, engines=ENGINES, t_end=None, log=print, library=None) -> dict:
+def compare(system, out_dir: Path, engines=ENGINES, t_end=None, log=print, library=None,
+            progress: Callable[[str], Any] | None = None) -> dict:
     """Run ``system`` (FMU sources that are files) in each of ``engines`` (those installed) and write
     the comparison into ``out_dir``, a folder the caller owns; each engine's folder in it is
-    emptied before the engine runs, so no earlier run's files can stand for this one's."""
+    emptied before the engine runs, so no earlier run's files can stand for this one's.
+    ``progress(engine)``: a progress display for that engine's run (default: none)."""
+    from ..progress import SILENT
     from ...components.configure import BUILDERS
     from ...core.recorder import read_results
     from ...core.ssp import read_system
     from ..section_v.metrics import SETTLE_THRESHOLD_M
     from ..section_v.run import fmu_library
     from .export import export_bundle
-    out_dir = Path(out_dir)
+    out_dir = Path(out_dir).absolute()       # the engines run in the bundle's folder
     t_end = t_end or system.stop_time
     comp = next((c for c in system.components if c.kind == COMPENSATOR), None)
     if comp is None:
@@ -166,10 +193,14 @@ def compare(system, out_dir: Path, engines=ENGINES, t_end=None, log=print, libra
             continue
         log(f"{engine}: running ...")
         run_out = _emptied(out_dir / engine)
-        if engine in ("sampled", "jacobi"):
-            row.update(_run_triwheel(system, engine, run_out, t_end, library))
-        else:
-            row.update(_run_bundle(bundle, engine, run_out, t_end))
+        shown = progress(engine) if progress is not None else SILENT
+        try:
+            if engine in ("sampled", "jacobi"):
+                row.update(_run_triwheel(system, engine, run_out, t_end, library, shown))
+            else:
+                row.update(_run_bundle(bundle, engine, run_out, system.start_time, t_end, shown))
+        finally:
+            shown.close()
             if "steps" not in row and row.get("t_reached_s") is not None:    # one step per communication step
                 span = row["t_reached_s"] - system.start_time
                 row["steps"] = {n: round(span / row.get("step_s", h)) for n, h in _steps(exported).items()}
@@ -210,7 +241,7 @@ def table(rows) -> str:
              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         steps = ", ".join(f"{_initials(n)} {v}" for n, v in (r.get("steps") or {}).items()) or "-"
-        why = " ".join(str(r.get("error") or "").split())
+        why = " ".join(str(r.get("error") or "").split()).replace("|", "\\|")     # a "|" would end the cell
         status = r["status"] if r["status"] == "ok" else f"{r['status']}: {why}"[:90]
         lines.append(f"| {r['engine']} | {status} | {number(r.get('position_error_final_m'), 3, scale=100)} | "
                      f"{number(r.get('position_error_rms_second_half_m'), 3, scale=100)} | "
