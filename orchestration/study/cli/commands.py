@@ -12,7 +12,7 @@ from .. import interrupts
 from ..errors import BadUsageError
 from ..outputs import default_folder, results_folder
 from ..progress import Progress
-from ..section_v.scenario import NOISE_PARAMETER, SEED_PARAMETER, load
+from ..section_v.scenario import NOISE_PARAMETER, SEED_PARAMETER, load, noise_on
 
 
 def _note(args, text: str) -> None:
@@ -48,17 +48,6 @@ def _overrides(args, types) -> dict:
     return out
 
 
-def _noise_on(system) -> bool:
-    """True if the compensator's sensor noise is on (bound in the system, or its default)."""
-    from ..section_v.models import defaults, parameter_types
-    comp, param = NOISE_PARAMETER
-    for c in system.components:
-        if c.name == comp:
-            default = defaults(c.kind).get(param, False) if parameter_types(c.kind) else False
-            return bool(c.parameters.get(param, default))
-    return False
-
-
 def _prepared(args, in_process: bool):
     """(system with --set/--noise/--seed applied and its FMUs found, FMU library)."""
     from ..section_v.run import fmu_library, with_fmus
@@ -83,7 +72,7 @@ def run(args) -> int:
     checked = check_run(system, args.t_end, args.record_interval, args.in_process, library, args.coupling)
     for warning in checked.warnings:
         _note(args, f"warning: {warning}")
-    if args.seed is not None and not _noise_on(system):
+    if args.seed is not None and not noise_on(system):
         _note(args, f"warning: --seed {args.seed} has no effect: sensor noise is off (add --noise)")
     out = args.out if args.out is not None else default_folder(system.name)
     with results_folder(out, "run", args.overwrite, inputs=[p for p in [_system_path(args)] if p]) as out:
@@ -252,6 +241,8 @@ def sweep(args) -> int:
         from ..sweeps.spec import read_spec
     check_worker_options(args.workers, args.worker_timeout)
     spec = read_spec(args.spec)
+    for warning in spec.warnings():
+        _note(args, f"warning: {args.spec}: {warning}")
     if args.resume and args.out is None:
         raise BadUsageError("--resume needs --out (the folder of the sweep to continue)")
     if args.dry_run:
@@ -266,9 +257,6 @@ def sweep(args) -> int:
     out = args.out if args.out is not None else default_folder("sweep", spec.name)
     _note(args, f"sweep {spec.name}: {len(spec.points)} runs of {spec.t_end:g} s, axes "
                 f"{', '.join(spec.axis_names)}; results in {out}")
-    if any(a.name.endswith(".seed") for a in spec.axes) and not _noise_on(spec.system_for(spec.points[0])):
-        _note(args, "warning: the sweep has a seed axis but sensor noise is off: its rows will be identical "
-                    "(set \"KinematicCompensator.noise\" = true in [fixed])")
     result = run_sweep(spec, out, scheduler=args.scheduler, workers=args.workers, fmu_dir=args.fmu_dir,
                        resume=args.resume, progress=not (args.quiet or args.no_progress), verbose=args.verbose,
                        plots=not args.no_plots, worker_timeout=args.worker_timeout, overwrite=args.overwrite)

@@ -43,6 +43,17 @@ def load(path=None) -> tuple:
     return read_system(path if path is not None else section_v_path())
 
 
+def noise_on(system: System) -> bool:
+    """True if the compensator's sensor noise is on (bound in the system, or its default)."""
+    from .models import defaults, parameter_types
+    comp, param = NOISE_PARAMETER
+    for c in system.components:
+        if c.name == comp:
+            default = defaults(c.kind).get(param, False) if parameter_types(c.kind) else False
+            return bool(c.parameters.get(param, default))
+    return False
+
+
 def section_v_system() -> System:
     """The hierarchy of Fig. 3 at the rates of Section V, read from the shipped SSP folder."""
     return load()[0]

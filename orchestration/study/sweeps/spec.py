@@ -141,6 +141,15 @@ class SweepSpec:
         """The system of one run: the base system with the fixed settings and the point's values."""
         return build_system(self.system, {**self.fixed, **point.values}, self.t_end)
 
+    def warnings(self) -> list[str]:
+        """What in the spec has no effect: a seed axis while the sensor noise is off in every run."""
+        from ..section_v.scenario import SEED_PARAMETER, noise_on
+        seed = ".".join(SEED_PARAMETER)
+        if seed in self.axis_names and not any(noise_on(self.system_for(p)) for p in self.points):
+            return [f"axis {seed} has no effect: sensor noise is off in every run (add "
+                    f"\"{SEED_PARAMETER[0]}.noise\" = true under [fixed])"]
+        return []
+
     def digest(self) -> str:
         """SHA-256 of what the runs are (systems, run length, coupling): same digest, same table."""
         h = hashlib.sha256()

@@ -241,3 +241,26 @@ def test_parquet_holds_the_same_rows(tmp_path):
     # sorted by run; an int/float column becomes float; None stays null
     assert table == [{"run": 0, "a": 1.5, "status": "ok", "error": None}, {"run": 1, "a": 2.0, "status": "failed",
                                                                           "error": "boom"}]
+
+
+@pytest.mark.parametrize("fixed, axes, warned", [
+    ({}, {"KinematicCompensator.seed": {"values": [1, 2]}}, True),
+    ({"KinematicCompensator.noise": False}, {"KinematicCompensator.seed": {"values": [1, 2]}}, True),
+    ({"KinematicCompensator.noise": True}, {"KinematicCompensator.seed": {"values": [1, 2]}}, False),
+    ({}, {"KinematicCompensator.seed": {"values": [1, 2]}, "KinematicCompensator.noise": {"values": [False, True]}},
+     False),                                                       # noise on in some runs: the seed matters there
+    ({}, {"plant_mass_scale": {"values": [0.9, 1.1]}}, False),     # no seed axis
+])
+def test_a_seed_axis_without_noise_is_warned_about(fixed, axes, warned):
+    spec = parse_spec({"sweep": {"name": "s", "t_end": 1.0}, "fixed": fixed, "axes": axes})
+    assert bool(spec.warnings()) is warned
+    if warned:
+        assert spec.warnings() == ['axis KinematicCompensator.seed has no effect: sensor noise is off in every run '
+                                   '(add "KinematicCompensator.noise" = true under [fixed])']
+
+
+def test_the_cli_warns_about_a_seed_axis_without_noise_in_a_dry_run(tmp_path, capsys):
+    spec = tmp_path / "seeds.toml"
+    spec.write_text('[sweep]\nt_end = 1.0\n[axes]\n"KinematicCompensator.seed" = { values = [1, 2] }\n')
+    assert main(["sweep", str(spec), "--dry-run"]) == 0
+    assert "warning: " + str(spec) + ": axis KinematicCompensator.seed has no effect" in capsys.readouterr().err
