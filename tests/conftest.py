@@ -1,5 +1,6 @@
 """Shared fixtures."""
 
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -8,6 +9,19 @@ import pytest
 
 from triwheel.study.section_v.run import run_system
 from triwheel.study.section_v.scenario import section_v_system, with_built_fmus
+
+
+@pytest.fixture(scope="session", autouse=True)
+def signals_as_in_a_terminal():
+    """The signal tests send SIGINT, SIGTERM and SIGHUP to this process and its children. A test run
+    started with them ignored (``nohup``, ``&`` in a script: triwheel rightly keeps an ignored signal
+    ignored) gets the handling of a run started in a terminal for its duration, then its own back."""
+    ignored = [s for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP) if signal.getsignal(s) is signal.SIG_IGN]
+    for signum in ignored:
+        signal.signal(signum, signal.default_int_handler if signum == signal.SIGINT else signal.SIG_DFL)
+    yield
+    for signum in ignored:
+        signal.signal(signum, signal.SIG_IGN)
 
 
 @pytest.fixture(scope="session")

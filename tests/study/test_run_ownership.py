@@ -246,3 +246,16 @@ def test_temp_folders_go_with_an_fmu_run_ended_by_sigterm(tmp_path, fmu_dir):
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=60) == 143
     assert list(scratch.iterdir()) == []                                        # ... and are gone
+
+
+def test_the_signal_tests_pass_in_a_test_run_started_with_the_signals_ignored():
+    """nohup, or ``&`` in a script, starts the test command with SIGINT (and SIGHUP) ignored."""
+    def ignore():
+        for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            signal.signal(signum, signal.SIG_IGN)
+    selected = "finalizer or critical_section or sigterm_is_an_interruption or signal_during_start_up"
+    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", __file__, "-k", selected],
+                          capture_output=True, text=True, timeout=600, preexec_fn=ignore,
+                          cwd=Path(__file__).resolve().parents[2])
+    assert proc.returncode == 0, proc.stdout[-2000:]
+    assert " passed" in proc.stdout and "failed" not in proc.stdout
