@@ -211,7 +211,9 @@ def compare(system, out_dir: Path, engines=ENGINES, t_end=None, log=print, libra
             data = read_results(csv)
             if len(data):
                 scored = score(data, planner, sample_period, system.start_time, t_end)
-                series[engine] = (data["time"], data[f"{PLANT}.x_r"], data[f"{PLANT}.y_r"], scored.pop("error_series"))
+                ended = row.get("t_reached_s") if row["status"] != "ok" else None
+                series[engine] = (data["time"], data[f"{PLANT}.x_r"], data[f"{PLANT}.y_r"], scored.pop("error_series"),
+                                  ended)
                 row.update(scored)
         rows.append(row)
     report = {"system": system.origin, "t_end_s": t_end, "settle_threshold_m": SETTLE_THRESHOLD_M,
@@ -251,19 +253,28 @@ def table(rows) -> str:
 
 
 def figure(series: dict, planner, t_end: float, path: Path) -> None:
-    """Trajectories over the reference path, and the position error against time (log scale)."""
+    """Trajectories over the reference path, and the position error against time (log scale). A run
+    that ended early is drawn dashed and on top, with a cross where it ended (a short diverging
+    run would otherwise hide under the others)."""
     import matplotlib
     import numpy as np
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from ..log_ticks import readable_log_axis
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12.5, 5.5))
     ts = np.linspace(0.0, t_end, 901)
     ref = np.array([_xy(planner, float(t)) for t in ts])
     ax.plot(ref[:, 0], ref[:, 1], "k-", lw=1.4, label="reference path")
-    for engine, (t, x, y, err) in series.items():
+    for engine, (t, x, y, err, ended) in series.items():
         ok = np.isfinite(x) & np.isfinite(y) & (np.abs(x) < 1e3) & (np.abs(y) < 1e3)
-        ax.plot(x[ok], y[ok], lw=1.2, alpha=0.8, label=engine)
-        ax2.semilogy(t, np.clip(err, 1e-4, None), lw=1.0, label=engine)
+        label = engine if ended is None else f"{engine} (ended at {number(ended, 3)} s)"
+        style = {"lw": 1.2, "alpha": 0.8} if ended is None else {"lw": 2.0, "ls": "--", "zorder": 5}
+        line, = ax.plot(x[ok], y[ok], label=label, **style)
+        ax2.semilogy(t, np.clip(err, 1e-4, None), label=label, color=line.get_color(), **style)
+        if ended is not None and ok.any():
+            last = np.nonzero(ok)[0][-1]
+            ax.plot(x[last], y[last], "x", ms=9, mew=2, color=line.get_color(), zorder=6)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -274,6 +285,7 @@ def figure(series: dict, planner, t_end: float, path: Path) -> None:
     ax2.set_title("distance to the reference position")
     ax2.grid(True, which="both", alpha=0.3)
     ax2.legend(fontsize=8)
+    readable_log_axis(ax2)
     fig.tight_layout()
     save_figure(fig, path, dpi=110)
     plt.close(fig)

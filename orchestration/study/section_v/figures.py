@@ -7,8 +7,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.ticker import LogLocator, NullFormatter  # noqa: E402
 
+from ..log_ticks import readable_log_axis  # noqa: E402
 from ..outputs import save_figure  # noqa: E402
 from .metrics import fresh, tracking_errors  # noqa: E402
 
@@ -16,13 +16,6 @@ from .metrics import fresh, tracking_errors  # noqa: E402
 ERROR_LABELS = {"x": "x_rd - x_r [m]", "y": "y_rd - y_r [m]", "theta": "theta_d - theta [deg]",
                 "phi": "phi_d - phi [deg]"}
 DPI = 120
-
-
-def decades(ax) -> None:
-    """A log y-axis with ticks at whole decades only (1e-3, 1e-2 ...), minor ticks unlabelled."""
-    ax.yaxis.set_major_locator(LogLocator(base=10.0, numticks=12))
-    ax.yaxis.set_minor_locator(LogLocator(base=10.0, subs=[float(s) for s in range(2, 10)], numticks=12))
-    ax.yaxis.set_minor_formatter(NullFormatter())
 
 
 def save(fig, path) -> Path:
@@ -73,7 +66,7 @@ def error_figure(data: dict, roles: dict, path: Path, title: str = "") -> Path:
         ax.set_ylabel(ERROR_LABELS[key])
         ax.grid(True, alpha=0.3)
     axes[4].semilogy(err["time"], np.maximum(err["position"], 1e-6), lw=1.2, color="tab:red")
-    decades(axes[4])
+    readable_log_axis(axes[4])
     axes[4].set_ylabel("|position error| [m]")
     axes[4].grid(True, which="both", alpha=0.3)
     axes[-1].set_xlabel("time [s]")

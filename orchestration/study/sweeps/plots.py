@@ -108,6 +108,8 @@ def make_plots(rows, spec, out_dir) -> list:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from ..log_ticks import readable_log_axis
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -136,6 +138,7 @@ def make_plots(rows, spec, out_dir) -> list:
         ax.set_ylabel(METRIC_TEXT)
         if ok and min(r[METRIC] for r in ok) > 0:
             ax.set_yscale("log")
+            readable_log_axis(ax)
         others = [a for a in spec.axis_names if a != axis]
         ax.set_title(f"{spec.name}: spread over {', '.join(others) or 'nothing'}", fontsize=9)
         ax.grid(True, alpha=0.3)
