@@ -162,10 +162,10 @@ def compare(system, out_dir: Path, engines=ENGINES, t_end=None, log=print, libra
     the comparison into ``out_dir``, a folder the caller owns; each engine's folder in it is
     emptied before the engine runs, so no earlier run's files can stand for this one's.
     ``progress(engine)``: a progress display for that engine's run (default: none)."""
-    from ..progress import SILENT
     from ...components.configure import BUILDERS
     from ...core.recorder import read_results
     from ...core.ssp import read_system
+    from ..progress import SILENT
     from ..section_v.metrics import SETTLE_THRESHOLD_M
     from ..section_v.run import fmu_library
     from .export import export_bundle
