@@ -31,11 +31,22 @@ def section_v_clean(tmp_path_factory):
     return run_system(section_v_system(), out, in_process=True)
 
 
+@pytest.fixture(scope="session", autouse=True)
+def fmu_cache_of_the_session(tmp_path_factory):
+    """The FMU cache of this test session, in its temporary folder: no test reads or writes the
+    user's cache (~/.cache/triwheel), and every command that builds finds the session's build."""
+    from triwheel.study.fmu_cache import CACHE_VARIABLE
+    mp = pytest.MonkeyPatch()
+    mp.setenv(CACHE_VARIABLE, str(tmp_path_factory.mktemp("fmu-cache")))
+    yield
+    mp.undo()
+
+
 @pytest.fixture(scope="session")
-def fmu_dir(tmp_path_factory):
-    """The three FMUs, built once per test session into a folder of their own (about 15 s)."""
+def fmu_dir(fmu_cache_of_the_session):
+    """The three FMUs, built once per test session into the session's cache (about 15 s)."""
     from triwheel.study.fmu_cache import ensure_built
-    return ensure_built(tmp_path_factory.mktemp("fmus"))
+    return ensure_built()
 
 
 @pytest.fixture(scope="session")
