@@ -1,25 +1,24 @@
 """How long many runs take on this machine: measured now, for a dry run's estimate."""
 
 import os
-import time
 
-#: Seconds of a 1 s in-process run of Section V used to measure this machine's speed.
-PROBE_T_END = 1.0
-#: An FMU run's step loop over the in-process loop's (triwheel bench, 2026-12-20 on 2 cores:
-#: "FMU / in-process" medians 1.03); rounded up.
-FMU_OVER_IN_PROCESS = 1.1
+#: Simulated seconds of the in-process run of Section V that measures this machine's speed.
+PROBE_T_END = 2.0
+#: An FMU run's step loop over the in-process loop's: the median of five interleaved pairs of
+#: 45 s runs, measured 2026-12-20 on 2 shared cores (load average 3): 1.40.
+FMU_OVER_IN_PROCESS = 1.4
 #: Seconds a sweep's worker spends on one run besides its step loop (instantiating three FMUs,
 #: the summary), measured 2026-12-20 on 2 cores at 0.3-0.6 s; the upper end.
 START_UP_S = 0.6
 
 
 def seconds_per_simulated_second() -> float:
-    """Wall seconds the in-process Section V loop takes per simulated second here, now."""
+    """Wall seconds the in-process Section V loop takes per simulated second here, now (the
+    loop's own time: the imports and the set-up of the probe are not a run's)."""
     from ..section_v.run import run_system
     from ..section_v.scenario import section_v_system
-    t0 = time.perf_counter()
-    run_system(section_v_system(), None, t_end=PROBE_T_END, in_process=True)
-    return (time.perf_counter() - t0) / PROBE_T_END
+    result = run_system(section_v_system(), None, t_end=PROBE_T_END, in_process=True)
+    return float(result.summary["wall_time_s"]) / PROBE_T_END
 
 
 def estimate_text(runs: int, t_end: float, workers: int | None = None) -> str:
