@@ -242,3 +242,18 @@ def test_a_fixed_parameter_cannot_change_during_the_run(fmu_dir):
                for _, m in slave.messages), slave.messages
     slave._fatal = bool(front.why_not())                   # pythonfmu alone: not to be freed after fmi2Fatal
     slave.terminate()
+
+
+@pytest.mark.parametrize("model", ["Plant", "DynamicController", "KinematicCompensator"])
+def test_one_step_is_bounded_with_a_message(fmu_dir, model):
+    """A host that asks for one huge step (h = 1e6 s) gets fmi2Error at once, not hours of work."""
+    from triwheel.components.block import MAX_STEP
+    from triwheel.core.errors import SimulationError
+    from triwheel.core.fmi.slave import FmuSlave
+    slave = FmuSlave(model, fmu_file(fmu_dir / f"{model}.fmu"), {})
+    slave.bind([], [])
+    slave.initialize(0.0)
+    with pytest.raises(SimulationError, match=rf"{model}: fmi2DoStep failed at t = 0 s: .*step size 1000000.0 s "
+                                              rf"is longer than one step may be \({MAX_STEP:g} s\)"):
+        slave.do_step(0.0, 1e6)
+    slave.terminate()

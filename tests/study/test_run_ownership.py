@@ -206,6 +206,39 @@ def test_sigterm_is_an_interruption_with_rows_flushed_and_exit_143(tmp_path):
     assert 0 < summary["t_last_row_s"] <= summary["t_reached_s"] < 900
 
 
+@pytest.mark.fmu
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP])
+def test_a_signal_to_the_whole_process_group_is_an_interruption(tmp_path, fmu_dir, signum):
+    """A service manager's stop, or a terminal's hang-up, signals every process of the run, the CSV
+    writer included: the summary still names the signal and the rows the CSV holds."""
+    out = tmp_path / "run"
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    proc = subprocess.Popen(CLI + ["run", "--fmu-dir", str(fmu_dir), "--t-end", "900", "--out", str(out),
+                                   "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env={**os.environ, "TMPDIR": str(scratch)}, start_new_session=True)
+    _wait_running(out, proc)
+    time.sleep(0.5)
+    os.killpg(proc.pid, signum)
+    assert proc.wait(timeout=60) == 128 + signum
+    assert "Traceback" not in proc.stderr.read().decode()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and summary["error"] == f"interrupted ({signal.Signals(signum).name})"
+    lines = (out / "results.csv").read_text().splitlines()
+    assert len(lines[-1].split(",")) == len(lines[0].split(","))
+    assert float(lines[-1].split(",")[0]) == summary["t_last_row_s"] > 0
+    assert list(scratch.iterdir()) == []                        # the FMUs' extractions went with it
+    deadline = time.time() + 10
+    while time.time() < deadline:                               # and no process of the group is left
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.05)
+    else:
+        pytest.fail("a process of the run's group is still alive")
+
+
 @pytest.mark.parametrize("delay,signum", [(0.4, signal.SIGINT), (1.0, signal.SIGTERM),
                                           pytest.param(2.0, signal.SIGINT, marks=pytest.mark.slow)])
 def test_a_signal_during_start_up_prints_no_traceback(tmp_path, delay, signum):

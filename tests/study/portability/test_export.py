@@ -4,6 +4,7 @@ import re
 import subprocess
 import sys
 import zipfile
+from pathlib import Path
 from xml.etree import ElementTree as ET
 
 import pytest
@@ -162,3 +163,16 @@ def test_run_engine_names_a_missing_engine_package(soft_bundle, tmp_path):
                            str(tmp_path / "out")], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "fmpy-ssp needs the Python package fmpy in this Python" in proc.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_export_with_its_defaults_in_an_empty_folder(fmu_dir, tmp_path, monkeypatch, capsys):
+    """The first command of the third-party path, as a new user types it: no option at all."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["export", "-q"]) == 0
+    out = capsys.readouterr().out
+    (bundle,) = (tmp_path / "results").iterdir()
+    assert bundle.name.startswith("bundle-SectionV-") and f"bundle {Path('results') / bundle.name}:" in out
+    names = sorted(p.relative_to(bundle).as_posix() for p in bundle.rglob("*") if p.is_file())
+    assert {"SectionV.ssp", "OspSystemStructure.xml", "run_engine.py", "host_env.py", "README.md",
+            "fmus/Plant.fmu", "fmus/DynamicController.fmu", "fmus/KinematicCompensator.fmu"} <= set(names)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]         # nothing written beside it
