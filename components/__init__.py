@@ -6,6 +6,7 @@ importing one module (``triwheel.components.errors``) loads no other.
 """
 
 from importlib import import_module
+from typing import Any
 
 #: Public name -> the module that defines it.
 _WHERE = {
@@ -20,7 +21,7 @@ _WHERE = {
 __all__ = sorted(_WHERE)
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> Any:
     if name in _WHERE:
         return getattr(import_module(f".{_WHERE[name]}", __name__), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

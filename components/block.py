@@ -8,8 +8,10 @@ the inputs held, for any h > 0. ``get_state()`` / ``set_state()`` capture
 everything that evolves, as a tuple of numbers; ``start(t0)`` sets the start time.
 """
 
+from collections.abc import Callable, Iterable, Sequence
 from math import floor, isfinite
 from operator import attrgetter
+from typing import Any
 
 from .errors import InputError, require_positive
 
@@ -41,7 +43,7 @@ class Clock:
         self.period = require_positive(owner, "period", period)
         self.t0 = float(t0)
         self.n = 0
-        self.between = None
+        self.between: float | None = None
 
     def instant(self, n: int) -> float:
         return self.t0 + n * self.period
@@ -87,13 +89,30 @@ class SampledBlock:
     instant a step ends on is taken when next evaluated, with the inputs set then.
     """
 
-    inputs: tuple = ()
+    inputs: tuple[str, ...] = ()
+    outputs: tuple[str, ...] = ()
     #: Names of the block's own state (what ``own_state()`` returns, in order).
-    state_names: tuple = ()
+    state_names: tuple[str, ...] = ()
 
     def __init__(self, owner: str, period: float):
         self.clock = Clock(owner, period)
-        self._held_inputs = None       # the inputs of the held sample, while between two instants
+        self._held_inputs: tuple[float, ...] = ()     # the inputs of the held sample, while between two instants
+
+    def sample(self) -> None:
+        """The outputs at the current sample instant from the inputs and the state (no state change)."""
+        raise NotImplementedError
+
+    def advance(self) -> None:
+        """The state from sample instant n to n + 1 (after ``sample()`` of n)."""
+        raise NotImplementedError
+
+    def own_state(self) -> tuple[float, ...]:
+        """The block's own state, in the order of ``state_names``."""
+        raise NotImplementedError
+
+    def set_own_state(self, state: Sequence[float]) -> None:
+        """Restore what ``own_state()`` returned."""
+        raise NotImplementedError
 
     def start(self, t0: float) -> None:
         """Set the start time: the sample instants are t0 + n * period."""
@@ -123,14 +142,14 @@ class SampledBlock:
             self._held_inputs = tuple(getattr(self, name) for name in self.inputs)
         clock.between = end
 
-    def get_state(self) -> tuple:
+    def get_state(self) -> tuple[float, ...]:
         """(n, *own state) at a sample instant; (n, *own state, time, *inputs of the held sample) between."""
         own = self.own_state()
         if self.clock.between is None:
             return (self.clock.n, *own)
         return (self.clock.n, *own, self.clock.between, *self._held_inputs)
 
-    def set_state(self, state) -> None:
+    def set_state(self, state: Sequence[float]) -> None:
         size = 1 + len(self.state_names)
         self.clock.n, self.clock.between = int(state[0]), None
         self.set_own_state(state[1:size])
@@ -144,14 +163,14 @@ class SampledBlock:
             self.clock.between = float(state[size])
 
 
-def check_finite(owner: str, names, values) -> None:
+def check_finite(owner: str, names: Iterable[str], values: Iterable[float]) -> None:
     """Raise :class:`InputError` naming the first input that is NaN or infinite."""
     for name, value in zip(names, values, strict=True):
         if not isfinite(value):
             raise InputError(f"{owner}: input {name} = {value!r} is not finite")
 
 
-def attribute_reader(names):
+def attribute_reader(names: Sequence[str]) -> Callable[[object], list[Any]]:
     """A function returning ``[getattr(block, n) for n in names]``, the loop done in C (``attrgetter``).
 
     The master and the FMU glue read outputs this way at every step, so both pay the same.
@@ -165,6 +184,6 @@ def attribute_reader(names):
     return lambda block: list(many(block))
 
 
-def write_attributes(block, names, values) -> None:
+def write_attributes(block: object, names: Iterable[str], values: Iterable[float]) -> None:
     """Set the plain attributes ``names`` of ``block`` to ``values`` (inputs are plain attributes)."""
     vars(block).update(zip(names, values, strict=True))

@@ -14,8 +14,10 @@ from dataclasses import dataclass
 from importlib import resources
 from math import isfinite, radians
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from .errors import RuleBaseError
 
@@ -32,7 +34,7 @@ _UNIT_SCALE = {"deg": radians(1.0)}
 class Trapezoid:
     """Trapezoid (a, b, c, d): 0 left of a, rising to 1 at b, 1 up to c, falling to 0 at d."""
 
-    def __init__(self, a, b, c, d):
+    def __init__(self, a: float, b: float, c: float, d: float):
         self.a, self.b, self.c, self.d = a, b, c, d
 
     def scalar(self, x: float) -> float:
@@ -45,9 +47,9 @@ class Trapezoid:
             return (self.d - x) / (self.d - self.c)
         return 1.0
 
-    def __call__(self, x):
+    def __call__(self, grid: npt.ArrayLike) -> npt.NDArray[np.float64]:
         a, b, c, d = self.a, self.b, self.c, self.d
-        x = np.asarray(x, dtype=float)
+        x = np.asarray(grid, dtype=float)
         with np.errstate(divide="ignore", invalid="ignore"):
             rise = np.where(x >= b, 1.0, np.where(x > a, (x - a) / (b - a), 0.0))
             fall = np.where(x <= c, 1.0, np.where(x < d, (d - x) / (d - c), 0.0))
@@ -57,14 +59,14 @@ class Trapezoid:
 class PiecewiseLinear:
     """Membership through points (x_i, mu_i), linear between them, constant beyond the ends."""
 
-    def __init__(self, xs, mus):
+    def __init__(self, xs: npt.ArrayLike, mus: npt.ArrayLike):
         self.xs, self.mus = np.asarray(xs, float), np.asarray(mus, float)
 
     def scalar(self, x: float) -> float:
         return float(np.interp(x, self.xs, self.mus))
 
-    def __call__(self, x):
-        return np.interp(x, self.xs, self.mus)
+    def __call__(self, grid: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        return np.asarray(np.interp(np.asarray(grid, dtype=float), self.xs, self.mus), dtype=float)
 
 
 @dataclass(frozen=True)
@@ -74,15 +76,15 @@ class Variable:
     name: str
     lo: float
     hi: float
-    labels: tuple
-    functions: tuple  # one membership function per label
+    labels: tuple[str, ...]
+    functions: tuple["Trapezoid | PiecewiseLinear", ...]  # one membership function per label
 
-    def memberships(self, x: float) -> np.ndarray:
+    def memberships(self, x: float) -> npt.NDArray[np.float64]:
         """Degree of membership of x (clipped to the range) in every label."""
         x = min(max(x, self.lo), self.hi)
         return np.array([f.scalar(x) for f in self.functions])
 
-    def curves(self, grid) -> np.ndarray:
+    def curves(self, grid: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """Membership of every grid point in every label, shape (n_labels, n_points)."""
         return np.array([f(grid) for f in self.functions])
 
@@ -95,17 +97,17 @@ class RuleBase:
     block: Variable
     row: Variable
     column: Variable
-    outputs: tuple            # of Variable
-    consequents: np.ndarray   # (n_outputs, n_block, n_row, n_column) label indices
+    outputs: tuple[Variable, ...]
+    consequents: npt.NDArray[np.intp]   # (n_outputs, n_block, n_row, n_column) label indices
     output_points: int
     implication: str = "min"  # "min" (Mamdani clipping) or "product" (Larsen scaling)
 
 
-def _err(source, key, msg):
+def _err(source: str, key: str, msg: str) -> RuleBaseError:
     return RuleBaseError(f"{source}: {key}: {msg}")
 
 
-def _read_variable(source, key, spec):
+def _read_variable(source: str, key: str, spec: object) -> Variable:
     if not isinstance(spec, dict):
         raise _err(source, key, "must be a table with 'range' and 'sets'")
     unit = spec.get("unit", "1")
@@ -117,7 +119,7 @@ def _read_variable(source, key, spec):
     sets = spec.get("sets")
     if not isinstance(sets, dict) or not sets:
         raise _err(source, f"{key}.sets", "must define at least one label")
-    functions = []
+    functions: list[Trapezoid | PiecewiseLinear] = []
     for label, pts in sets.items():
         functions.append(_read_set(source, f"{key}.sets.{label}", pts, scale))
     var = Variable(key.split(".")[-1], rng[0] * scale, rng[1] * scale, tuple(sets), tuple(functions))
@@ -129,7 +131,7 @@ def _read_variable(source, key, spec):
     return var
 
 
-def _read_set(source, where, pts, scale):
+def _read_set(source: str, where: str, pts: Any, scale: float) -> "Trapezoid | PiecewiseLinear":
     """A membership function from 3 numbers (triangle), 4 (trapezoid) or a list of [x, mu] points."""
     numbers = isinstance(pts, list) and all(isinstance(v, (int, float)) for v in pts)
     if numbers and not all(isfinite(v) for v in pts):
@@ -175,7 +177,7 @@ def load_rule_base(path: str | Path | None = None) -> RuleBase:
         if not isinstance(doc.get(section), dict):
             raise _err(source, section, "section is missing")
     rules = doc["rules"]
-    names = {}
+    names: dict[str, str] = {}
     for role in ("block", "row"):
         name = rules.get(role)
         if name not in doc["inputs"]:
@@ -237,7 +239,9 @@ class FuzzyEngine:
     def __init__(self, rule_base: RuleBase):
         self.rule_base = rule_base
         rb = rule_base
-        self._grids, self._curves, self._cons = [], [], []
+        self._grids: list[npt.NDArray[np.float64]] = []
+        self._curves: list[npt.NDArray[np.float64]] = []
+        self._cons: list[npt.NDArray[np.intp]] = []
         for o, var in enumerate(rb.outputs):
             half = np.linspace(0.0, var.hi, (rb.output_points + 1) // 2)
             grid = np.concatenate((-half[:0:-1], half))          # exactly antisymmetric
@@ -246,7 +250,7 @@ class FuzzyEngine:
             self._cons.append(rb.consequents[o].ravel())
         self._n_labels = [len(v.labels) for v in rb.outputs]
 
-    def infer(self, block_value: float, row_value: float, column_value: float) -> tuple:
+    def infer(self, block_value: float, row_value: float, column_value: float) -> tuple[float, ...]:
         """Crisp outputs for crisp inputs (block, row, column in SI units)."""
         rb = self.rule_base
         strength = np.minimum(np.minimum(rb.block.memberships(block_value)[:, None, None],

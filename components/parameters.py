@@ -11,7 +11,18 @@ Flat names: a field's own name; entry i of a tuple field ``K_s`` is ``K_s<i>``
 it (``x_r0``, ``theta0``; ``_0`` after a digit: ``u1_0``).
 """
 
-from dataclasses import dataclass, field, fields, replace
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import Field, dataclass, field, fields, replace
+from typing import TYPE_CHECKING, Any, TypeVar
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
+T = TypeVar("T")
+#: A parameter dataclass.
+D = TypeVar("D", bound="DataclassInstance")
+#: ``flat = (type, encode, decode)`` of a structured parameter stored as one flat scalar.
+Flat = tuple[type, Callable[[Any], Any], Callable[[Any], Any]]
 
 #: Python types a flat parameter can have.
 SCALAR_TYPES = (float, int, bool, str)
@@ -29,7 +40,8 @@ class ParameterSpec:
     tunable: bool = False
 
 
-def parameter(default, unit: str = "", description: str = "", *, tunable: bool = False, flat=None, check=None):
+def parameter(default: T, unit: str = "", description: str | tuple[str, ...] = "", *, tunable: bool = False,
+              flat: Flat | None = None, check: Callable[[Any], object] | None = None) -> T:
     """A dataclass field with its unit and meaning.
 
     For a tuple field, ``description`` may hold ``{i}`` (the entry, from 1) or be one text per
@@ -41,7 +53,7 @@ def parameter(default, unit: str = "", description: str = "", *, tunable: bool =
                                             "flat": flat, "check": check})
 
 
-def group(default, *, prefix: str = "", only: tuple | None = None, suffix: str = ""):
+def group(default: T, *, prefix: str = "", only: tuple[str, ...] | None = None, suffix: str = "") -> T:
     """A nested parameter dataclass; ``only`` restricts the flat parameters to those fields."""
     return field(default=default, metadata={"group": True, "prefix": prefix, "only": only, "suffix": suffix})
 
@@ -54,16 +66,17 @@ def _entry(name: str, i: int) -> str:
     return f"{name[:-2]}{i}_0" if name.endswith("_0") else f"{name}{i}"
 
 
-def _slots(default, only, suffix):
+def _slots(default: "DataclassInstance", only: tuple[str, ...] | None, suffix: str) -> Iterator[tuple[Field[Any], str, Any]]:
     """(field, flat name, value) of every flat-visible field of a dataclass instance."""
     for f in fields(default):
         if only is None or f.name in only:
             yield f, _name(f.name, suffix), getattr(default, f.name)
 
 
-def flat_specs(default, prefix: str = "", only=None, suffix: str = "") -> tuple:
+def flat_specs(default: "DataclassInstance", prefix: str = "", only: tuple[str, ...] | None = None,
+               suffix: str = "") -> tuple[ParameterSpec, ...]:
     """The flat parameters of a parameter dataclass instance, its values as defaults, in field order."""
-    out = []
+    out: list[ParameterSpec] = []
     for f, name, value in _slots(default, only, suffix):
         m = f.metadata
         if m.get("group"):
@@ -84,7 +97,7 @@ def flat_specs(default, prefix: str = "", only=None, suffix: str = "") -> tuple:
     return tuple(out)
 
 
-def run_checks(params) -> None:
+def run_checks(params: "DataclassInstance") -> None:
     """Run the ``check`` of every field of a parameter dataclass instance (groups included)."""
     for f in fields(params):
         value = getattr(params, f.name)
@@ -94,9 +107,9 @@ def run_checks(params) -> None:
             f.metadata["check"](value)
 
 
-def from_flat(default, values: dict, only=None, suffix: str = ""):
+def from_flat(default: D, values: Mapping[str, Any], only: tuple[str, ...] | None = None, suffix: str = "") -> D:
     """``default`` with every flat-visible field taken from ``values`` (flat name -> value, all present)."""
-    changes = {}
+    changes: dict[str, Any] = {}
     for f, name, value in _slots(default, only, suffix):
         m = f.metadata
         if m.get("group"):

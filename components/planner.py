@@ -17,6 +17,7 @@ constant speed (omega_d = 0), so a run longer than t_f stays defined.
 """
 
 from bisect import bisect_right
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from math import atan, atan2, cos, isfinite, radians, sin, sqrt
 
@@ -25,6 +26,8 @@ import numpy as np
 from .errors import ParameterError, require_finite, require_positive
 from .parameters import parameter
 
+#: An (x, y) pair.
+Pair = tuple[float, float]
 #: The 11 intermediate points of Section V [m].
 SECTION_V_WAYPOINTS = ((0.0, 0.0), (2.0, 9.0), (5.0, 16.0), (9.0, 20.0), (13.0, 18.0), (14.5, 15.0),
                        (17.0, 11.0), (22.0, 13.0), (22.0, 20.0), (17.0, 22.0), (13.0, 18.0))
@@ -41,13 +44,13 @@ DEFAULT_START_HEADING_DEG = 45.0
 class PlannerParameters:
     """Waypoints and timing of the reference path."""
 
-    waypoints: tuple = parameter(SECTION_V_WAYPOINTS, "m", "planner waypoints 'x1,y1; x2,y2; ...'",
+    waypoints: tuple[tuple[float, float], ...] = parameter(SECTION_V_WAYPOINTS, "m", "planner waypoints 'x1,y1; x2,y2; ...'",
                                  flat=(str, lambda w: format_waypoints(w), lambda s: parse_waypoints(s)))
     duration: float = parameter(DEFAULT_DURATION, "s", "time to run the path, t_f")
     clamp_start_heading: bool = parameter(True, "", "clamp the spline's start tangent to start_heading")
     start_heading: float = parameter(radians(DEFAULT_START_HEADING_DEG), "rad", "desired start heading")
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         pts = tuple(tuple(float(c) for c in p) for p in self.waypoints)
         if len(pts) < 2 or any(len(p) != 2 for p in pts):
             raise ParameterError(f"Planner: parameter waypoints = {self.waypoints!r} must be at least two (x, y) pairs")
@@ -65,7 +68,7 @@ class PlannerParameters:
         object.__setattr__(self, "clamp_start_heading", bool(self.clamp_start_heading))
 
 
-def parse_waypoints(text: str) -> tuple:
+def parse_waypoints(text: str) -> tuple[tuple[float, ...], ...]:
     """Parse ``"x1,y1; x2,y2; ..."`` (the FMU's string parameter) into waypoint pairs."""
     try:
         pts = tuple(tuple(float(c) for c in item.split(",")) for item in text.split(";") if item.strip())
@@ -76,7 +79,7 @@ def parse_waypoints(text: str) -> tuple:
     return pts
 
 
-def format_waypoints(waypoints) -> str:
+def format_waypoints(waypoints: Iterable[Sequence[float]]) -> str:
     """Inverse of :func:`parse_waypoints`."""
     return "; ".join(f"{x!r},{y!r}" for x, y in waypoints)
 
@@ -108,6 +111,7 @@ class Planner:
         pts = np.array(params.waypoints)
         chords = np.hypot(*np.diff(pts, axis=0).T)
         knots = np.concatenate(([0.0], np.cumsum(chords))) / chords.sum() * params.duration
+        start: str | tuple[int, np.ndarray]
         if not params.clamp_start_heading:
             start = "not-a-knot" if len(pts) > 3 else "natural"
         else:
@@ -122,13 +126,13 @@ class Planner:
         self._coef = [[tuple(float(v) for v in self.spline.c[:, i, d]) for d in range(2)]
                       for i in range(len(knots) - 1)]
 
-    def flat_outputs(self, t: float):
+    def flat_outputs(self, t: float) -> tuple[Pair, Pair, Pair, Pair]:
         """Position and its first three derivatives at t (each an (x, y) pair), linear outside [0, t_f]."""
         t_f = self.params.duration
         tc = min(max(t, 0.0), t_f)
         i = min(max(bisect_right(self._knots, tc) - 1, 0), len(self._coef) - 1)
         s = tc - self._knots[i]
-        out = []
+        out: list[tuple[float, float, float, float]] = []
         for c3, c2, c1, c0 in self._coef[i]:              # x, then y: c3 s^3 + c2 s^2 + c1 s + c0
             out.append((((c3 * s + c2) * s + c1) * s + c0, (3.0 * c3 * s + 2.0 * c2) * s + c1,
                         6.0 * c3 * s + 2.0 * c2, 6.0 * c3))

@@ -22,6 +22,7 @@ scipy solver would re-enter Python more often per step and make results depend
 on tolerances rather than on the grid.
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from math import ceil, cos, isfinite, sin
 
@@ -46,11 +47,11 @@ class PlantInitialState:
     u1: float = parameter(0.0, "rad/s", "initial spin rate")
     u2: float = parameter(0.0, "rad/s", "initial steering rate")
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in STATE_NAMES:
             object.__setattr__(self, name, require_finite("Plant", name, getattr(self, name)))
 
-    def as_tuple(self):
+    def as_tuple(self) -> tuple[float, ...]:
         return tuple(getattr(self, name) for name in STATE_NAMES)
 
 
@@ -115,10 +116,10 @@ class Plant:
         self.set_state((0, *initial.as_tuple()))
 
     # -- outputs are the state ------------------------------------------------
-    def evaluate(self):
+    def evaluate(self) -> None:
         """No direct feedthrough: outputs already equal the state."""
 
-    def _publish(self, x):
+    def _publish(self, x: tuple[float, ...]) -> None:
         self.x_r, self.y_r, self.theta, self.phi, self.varphi_3, self.u1, self.u2 = x
         self._x = x
 
@@ -146,7 +147,7 @@ class Plant:
             clock.move_to(end)
         self._publish(x)
 
-    def _integrate(self, x, steps, h):
+    def _integrate(self, x: tuple[float, ...], steps: int, h: float) -> tuple[float, ...]:
         """``steps`` classical RK4 steps of (32) and (36) with the torques held.
 
         Written out on Python floats: this runs 1000 times per simulated second, and
@@ -158,7 +159,7 @@ class Plant:
         d12 = t1 - t2
         et4 = eta * t4
 
-        def f(th, ph, u1, u2):
+        def f(th: float, ph: float, u1: float, u2: float) -> tuple[float, float, float, float, float]:
             # eq. (36): M(y) u_dot = B(y) tau - C(y, u) u, solved in closed form; eq. (32) for the posture
             s, c = sin(ph), cos(ph)
             m11 = t1 * s * s + t2 * c * c + t3
@@ -194,12 +195,12 @@ class Plant:
         """Set the start time: the block's clock counts from t0."""
         self.clock.t0 = float(t0)
 
-    def get_state(self):
+    def get_state(self) -> tuple[float, ...]:
         """(step counter, x_r, y_r, theta, phi, varphi_3, u1, u2), then the time if it is off the step grid."""
         off_grid = () if self.clock.between is None else (self.clock.between,)
         return (self.clock.n, *self._x, *off_grid)
 
-    def set_state(self, state):
+    def set_state(self, state: Sequence[float]) -> None:
         size = 1 + len(STATE_NAMES)
         self.clock.n = int(state[0])
         self.clock.between = float(state[size]) if len(state) > size else None

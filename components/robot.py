@@ -36,7 +36,7 @@ class RobotParameters:
     m_w_rim: float = parameter(2.0, "kg", "mass of the wheel rim m'_w")
     b: float = parameter(0.5, "m", "half the rear-axle width")
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for f in fields(self):
             object.__setattr__(self, f.name, require_positive("robot", f.name, getattr(self, f.name)))
 
@@ -82,6 +82,6 @@ class RobotParameters:
         return self.m_w * self.a ** 2 + 2.0 * self.I_m
 
     @property
-    def Theta(self) -> tuple:
+    def Theta(self) -> tuple[float, float, float, float]:
         """Parameter vector Theta = [eta_a^2 I_1, I_2, I_3, I_m] of eq. (38)."""
         return (self.eta_a ** 2 * self.I_1, self.I_2, self.I_3, self.I_m)

@@ -26,6 +26,6 @@ SIGNALS = {
 }
 
 
-def at(dt: float, y: float, u: float, u_dot: float) -> tuple:
+def at(dt: float, y: float, u: float, u_dot: float) -> tuple[float, float]:
     """(y_c, u_c) of one coordinate ``dt`` seconds into the segment (the increment summed first)."""
     return y + (dt * u + 0.5 * dt * dt * u_dot), u + dt * u_dot
