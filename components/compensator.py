@@ -11,10 +11,10 @@ outputs  y_c1, y_c2                 corrected privileged coordinates (34) at t_c
          (measured), d_e, los_e, theta_e (posture error, eq. 35), delta_v, delta_omega
 state    sample counter; y_c1 (the integral in eq. 34); the side (-1, 0, +1) the desired
          position was last seen on, for the line of sight behind the robot (see below)
-parameters  CompensatorParameters
+parameters  CompensatorParameters (the kinematic law among them)
 
-Each sample (period 100 ms) infers the normalised compensations from the
-measured posture error and holds them for the period (all outputs are held
+Each sample (period 100 ms) infers the normalised compensations (dv, dw) in [-1, 1] from
+the measured posture error and holds them for the period (all outputs are held
 between sample instants, block.SampledBlock). The outputs describe the
 corrected reference as a segment valid from t_c: y_c(t) = y_c + (t - t_c) u_c +
 (t - t_c)^2 / 2 u_c_dot, with u_c_dot analytic from the spline and the held
@@ -28,17 +28,35 @@ at least LOS_HYSTERESIS_DISTANCE away, the angle counts as on the side where the
 was last seen outside the band; if it has not been seen outside yet (Section V starts with it exactly behind),
 as on the side the heading error theta_e points to. Sensor noise therefore cannot
 flip the turn direction while the robot turns round (docs/reconstruction.md).
+
+The kinematic law (``law``) is the paper's fuzzy one or one of two baselines that take its
+place, each giving (dv, dw) in [-1, 1] to the same output scaling and (33)-(34):
+
+- ``proportional``: dv = sat(k_v xi_e), dw = sat(k_w eta_e + k_th sin theta_e), sat clipping
+  to [-1, 1];
+- ``kanayama``: the tracking law of Kanayama, Kimura, Miyazaki and Noguchi, "A stable tracking
+  control method for an autonomous mobile robot", Proc. IEEE ICRA 1990, pp. 384-389:
+  v = v_d cos theta_e + K_x xi_e, omega = omega_d + v_d (K_y eta_e + K_theta sin theta_e), as
+  Delta v = v - v_d, Delta omega = omega - omega_d divided by the output scaling and clipped
+  to [-1, 1] (so its compensations are bounded as the fuzzy law's are).
+
+Their gains default to ``data/baseline_gains.toml``, chosen on tuning seeds only
+(docs/baselines.md). ``omega_rule_file`` takes Delta omega from a second rule file (an
+ablation: the line of sight removed from Delta omega alone).
 """
 
+import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass
+from importlib import resources
 from math import atan2, copysign, cos, hypot, pi, radians, sin, sqrt
 
 from . import segment
 from .block import SampledBlock, check_finite
-from .errors import RuleBaseError, require_finite, require_positive
-from .fuzzy import FuzzyEngine, load_rule_base
+from .errors import ParameterError, RuleBaseError, require_finite, require_positive
+from .fuzzy import FuzzyEngine, RuleBase, load_rule_base
 from .parameters import group, parameter
-from .planner import Planner, PlannerParameters
+from .planner import Planner, PlannerParameters, Reference
 from .robot import RobotParameters
 from .sensor import PostureSensor, SensorParameters
 
@@ -57,6 +75,25 @@ LOS_BEHIND_BAND = radians(30.0)
 #: line of sight is mostly noise, and a robot just ahead of its reference is corrected by slowing
 #: down (Table I's rows NB and PB), not by turning round.
 LOS_HYSTERESIS_DISTANCE = 1.0
+#: The kinematic laws: the paper's fuzzy compensator and the two baselines.
+LAWS = ("fuzzy", "proportional", "kanayama")
+#: The baselines' gains, chosen on tuning seeds (tests/research/baseline_search.py writes the file).
+BASELINE_GAINS_FILE = "baseline_gains.toml"
+
+
+def baseline_gains() -> dict[str, dict[str, float]]:
+    """{law: {gain: value}} of the shipped gains file."""
+    text = resources.files(__package__).joinpath("data", BASELINE_GAINS_FILE).read_text()
+    doc = tomllib.loads(text)
+    return {law: {k: float(v) for k, v in doc[law]["gains"].items()} for law in ("proportional", "kanayama")}
+
+
+_GAINS = baseline_gains()
+
+
+def _check_law(value: object) -> None:
+    if value not in LAWS:
+        raise ParameterError(f"KinematicCompensator: parameter law = {value!r} must be one of {', '.join(LAWS)}")
 
 
 @dataclass(frozen=True)
@@ -70,22 +107,35 @@ class CompensatorParameters:
                                check=lambda path: rule_base(path))
     sample_period: float = parameter(0.1, "s", "compensator sample period")
     y_c1_0: float = parameter(0.0, "rad", "initial corrected spin-angle reference")
+    law: str = parameter("fuzzy", "", "kinematic law: fuzzy (Sec. IV-B), or a baseline: proportional, kanayama")
+    omega_rule_file: str = parameter("", "", "rule file whose Delta omega output the fuzzy law uses; empty: "
+                                     "rule_file's", check=lambda path: path and rule_base(path, "omega_rule_file"))
+    k_v: float = parameter(_GAINS["proportional"]["k_v"], "1/m", "proportional law: dv = sat(k_v xi_e)")
+    k_w: float = parameter(_GAINS["proportional"]["k_w"], "1/m",
+                           "proportional law: dw = sat(k_w eta_e + k_th sin theta_e)")
+    k_th: float = parameter(_GAINS["proportional"]["k_th"], "1", "proportional law: heading gain k_th")
+    K_x: float = parameter(_GAINS["kanayama"]["K_x"], "1/s", "Kanayama law: v = v_d cos theta_e + K_x xi_e")
+    K_y: float = parameter(_GAINS["kanayama"]["K_y"], "1/m2",
+                           "Kanayama law: omega = omega_d + v_d (K_y eta_e + K_theta sin theta_e)")
+    K_theta: float = parameter(_GAINS["kanayama"]["K_theta"], "1/m", "Kanayama law: heading gain K_theta")
     planner: PlannerParameters = group(PlannerParameters())
     sensor: SensorParameters = group(SensorParameters())
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("speed_gain", "turn_gain", "sample_period"):
             object.__setattr__(self, name, require_positive("KinematicCompensator", name, getattr(self, name)))
-        object.__setattr__(self, "y_c1_0", require_finite("KinematicCompensator", "y_c1_0", self.y_c1_0))
+        for name in ("y_c1_0", "k_v", "k_w", "k_th", "K_x", "K_y", "K_theta"):
+            object.__setattr__(self, name, require_finite("KinematicCompensator", name, getattr(self, name)))
+        _check_law(self.law)
 
 
-def rule_base(rule_file: str):
+def rule_base(rule_file: str, parameter_name: str = "rule_file") -> RuleBase:
     """The rule base of the parameter ``rule_file`` ('' the packaged Table I); its errors name the
     parameter."""
     try:
         return load_rule_base(rule_file or None)
     except RuleBaseError as exc:
-        raise RuleBaseError(f"KinematicCompensator: parameter rule_file = {rule_file!r}: {exc}") from None
+        raise RuleBaseError(f"KinematicCompensator: parameter {parameter_name} = {rule_file!r}: {exc}") from None
 
 
 def wrap_angle(angle: float) -> float:
@@ -93,14 +143,15 @@ def wrap_angle(angle: float) -> float:
     return (angle + pi) % (2.0 * pi) - pi
 
 
-def posture_error(x_rd, y_rd, theta_d, x_r, y_r, theta):
+def posture_error(x_rd: float, y_rd: float, theta_d: float, x_r: float, y_r: float,
+                  theta: float) -> tuple[float, float, float]:
     """(xi_e, eta_e, theta_e) of eq. (35), theta_e wrapped to [-pi, pi)."""
     dx, dy = x_rd - x_r, y_rd - y_r
     c, s = cos(theta), sin(theta)
     return c * dx + s * dy, -s * dx + c * dy, wrap_angle(theta_d - theta)
 
 
-def line_of_sight(xi_e, eta_e, d_e, theta_e, side):
+def line_of_sight(xi_e: float, eta_e: float, d_e: float, theta_e: float, side: int) -> tuple[float, int]:
     """The line-of-sight angle the rules see, and the side to remember (-1, +1; 0 = none yet).
 
     atan2(eta_e, xi_e), except when the desired position is at least LOS_HYSTERESIS_DISTANCE
@@ -115,7 +166,8 @@ def line_of_sight(xi_e, eta_e, d_e, theta_e, side):
     return (los if (los >= 0.0) == (side > 0) else copysign(pi, side)), side
 
 
-def corrected_references(ref, dv, dw, a, rho, speed_gain, turn_gain):
+def corrected_references(ref: Reference, dv: float, dw: float, a: float, rho: float, speed_gain: float,
+                         turn_gain: float) -> tuple[float, float, float, float, float]:
     """u_c, y_c2 and u_c_dot of (33)-(34) for held normalised compensations (dv, dw).
 
     Delta v = speed_gain v_d dv and Delta omega = turn_gain dw / v_d (Sec. V); the
@@ -141,6 +193,27 @@ def corrected_references(ref, dv, dw, a, rho, speed_gain, turn_gain):
     return u_c1, u_c1_dot, y_c2, u_c2, u_c2_dot
 
 
+def saturate(x: float) -> float:
+    """x clipped to [-1, 1], the range of the normalised compensations."""
+    return min(max(x, -1.0), 1.0)
+
+
+def proportional_law(xi_e: float, eta_e: float, theta_e: float, k_v: float, k_w: float,
+                     k_th: float) -> tuple[float, float]:
+    """The proportional baseline: (dv, dw) = (sat(k_v xi_e), sat(k_w eta_e + k_th sin theta_e))."""
+    return saturate(k_v * xi_e), saturate(k_w * eta_e + k_th * sin(theta_e))
+
+
+def kanayama_law(xi_e: float, eta_e: float, theta_e: float, v_d: float, K_x: float, K_y: float, K_theta: float,
+                 speed_gain: float, turn_gain: float) -> tuple[float, float]:
+    """Kanayama et al. (1990) as normalised compensations: Delta v = v_d (cos theta_e - 1) + K_x xi_e,
+    Delta omega = v_d (K_y eta_e + K_theta sin theta_e), divided by the output scaling (speed_gain v_d,
+    turn_gain / v_d) and clipped to [-1, 1]."""
+    delta_v = v_d * (cos(theta_e) - 1.0) + K_x * xi_e
+    delta_omega = v_d * (K_y * eta_e + K_theta * sin(theta_e))
+    return saturate(delta_v / (speed_gain * v_d)), saturate(delta_omega * v_d / turn_gain)
+
+
 #: Unit and meaning of every input and output.
 SIGNALS = {
     "x_r": ("m", "true x of the rear-axle centre"), "y_r": ("m", "true y of the rear-axle centre"),
@@ -155,7 +228,7 @@ SIGNALS = {
 
 
 class KinematicCompensator(SampledBlock):
-    """Fuzzy kinematic compensator with its motion planner and posture sensor."""
+    """Kinematic compensator (fuzzy, or a baseline law) with its motion planner and posture sensor."""
 
     inputs = INPUT_NAMES
     outputs = REFERENCE_NAMES + DIAGNOSTIC_NAMES
@@ -169,11 +242,29 @@ class KinematicCompensator(SampledBlock):
         super().__init__("KinematicCompensator", params.sample_period)
         self.params = params
         self.engine = FuzzyEngine(rule_base(params.rule_file))
+        self.omega_engine = FuzzyEngine(rule_base(params.omega_rule_file, "omega_rule_file")) \
+            if params.omega_rule_file else None
         self.planner = Planner(params.planner, params.robot.rho)
         self.sensor = PostureSensor(params.sensor)
         self._a, self._rho = params.robot.a, params.robot.rho
         self.x_r, self.y_r, self.theta = 0.0, 0.0, 0.0
+        self._key: tuple[int, float, float, float] | None = None
+        self._los_side = self._los_side_next = 0
+        self._y_c1: float = params.y_c1_0
         self.set_state((0, params.y_c1_0, 0))
+
+    def compensations(self, v_d: float, xi_e: float, eta_e: float, theta_e: float, d_e: float,
+                      los_e: float) -> tuple[float, float]:
+        """The normalised (dv, dw) of the law in use."""
+        p = self.params
+        if p.law == "proportional":
+            return proportional_law(xi_e, eta_e, theta_e, p.k_v, p.k_w, p.k_th)
+        if p.law == "kanayama":
+            return kanayama_law(xi_e, eta_e, theta_e, v_d, p.K_x, p.K_y, p.K_theta, p.speed_gain, p.turn_gain)
+        dv, dw = self.engine.infer(theta_e, los_e, d_e)
+        if self.omega_engine is not None:
+            dw = self.omega_engine.infer(theta_e, los_e, d_e)[1]
+        return dv, dw
 
     def sample(self) -> None:
         """Sample the posture at the sample instant and compute the reference segment (no state change)."""
@@ -188,7 +279,7 @@ class KinematicCompensator(SampledBlock):
         xi_e, eta_e, theta_e = posture_error(ref.x_rd, ref.y_rd, ref.theta_d, x_m, y_m, theta_m)
         d_e = hypot(xi_e, eta_e)
         los_e, self._los_side_next = line_of_sight(xi_e, eta_e, d_e, theta_e, self._los_side)
-        dv, dw = self.engine.infer(theta_e, los_e, d_e)
+        dv, dw = self.compensations(ref.v_d, xi_e, eta_e, theta_e, d_e, los_e)
         u_c1, u_c1_dot, y_c2, u_c2, u_c2_dot = corrected_references(
             ref, dv, dw, self._a, self._rho, p.speed_gain, p.turn_gain)
         self.y_c1, self.y_c2, self.u_c1, self.u_c2 = self._y_c1, y_c2, u_c1, u_c2
@@ -206,11 +297,11 @@ class KinematicCompensator(SampledBlock):
         self.y_c1 = self._y_c1
         self._los_side = self._los_side_next
 
-    def own_state(self):
+    def own_state(self) -> tuple[float, ...]:
         """(y_c1, line-of-sight side) (the state is (sample counter, y_c1, side), see SampledBlock.get_state)."""
         return (self._y_c1, self._los_side)
 
-    def set_own_state(self, state):
+    def set_own_state(self, state: Sequence[float]) -> None:
         self._y_c1 = self.y_c1 = float(state[0])
         self._los_side = int(state[1])
         self._key = None

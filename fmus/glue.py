@@ -119,6 +119,9 @@ class ComponentSlave(Fmi2Slave):
         if "rule_file" in values:
             values["rule_file"] = resolve_rule_file(values["rule_file"], self.resources,
                                                     __package__.rsplit(".", 1)[0])
+        if values.get("omega_rule_file"):           # empty: the rule file's own Delta omega
+            values["omega_rule_file"] = resolve_rule_file(values["omega_rule_file"], self.resources,
+                                                          __package__.rsplit(".", 1)[0])
         return values
 
     def _input_values(self) -> dict:

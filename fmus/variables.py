@@ -22,7 +22,7 @@ _VARIABLE_CLASSES = {float: Real, int: Integer, bool: Boolean, str: String}
 #: Radians count as a base unit (FMI 2.0 has ``rad``); torque N.m is kg.m2.s-2.
 UNITS = {
     "1": {}, "m": {"m": 1}, "kg": {"kg": 1}, "s": {"s": 1}, "rad": {"rad": 1},
-    "1/s": {"s": -1}, "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2},
+    "1/s": {"s": -1}, "1/m": {"m": -1}, "1/m2": {"m": -2}, "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2},
     "rad/s": {"rad": 1, "s": -1}, "rad/s2": {"rad": 1, "s": -2},
     "kg.m2": {"kg": 1, "m": 2}, "N.m": {"kg": 1, "m": 2, "s": -2}, "N.m.s": {"kg": 1, "m": 2, "s": -1},
     "kg-1.m-2.s-2": {"kg": -1, "m": -2, "s": -2},

@@ -124,7 +124,8 @@ def test_fmu_driven_alone_equals_its_component(fmu_dir, recorded, model):
 def test_state_save_restore_and_serialize(fmu_dir):
     fmu = Driven(fmu_dir / "DynamicController.fmu")
     inputs = ["varphi_3", "phi", "u1", "u2", "y_c1", "y_c2", "u_c1", "u_c2", "u_c1_dot", "u_c2_dot", "t_c"]
-    outs = ["tau1", "tau2", "theta_hat1", "theta_hat2", "theta_hat3", "theta_hat4", "s1", "s2"]
+    outs = ["tau1", "tau2", "theta_hat1", "theta_hat2", "theta_hat3", "theta_hat4", "s1", "s2", "tau1_demand",
+            "tau2_demand"]
 
     def run(k0, k1):
         for k in range(k0, k1):

@@ -11,7 +11,8 @@ from triwheel.fmus.triwheel_plant import Plant as PlantSlave
 T = 0.01           # the controller's period
 INPUTS = {"varphi_3": 0.2, "phi": 0.05, "u1": 3.0, "u2": 0.1, "y_c1": 0.1, "y_c2": 0.04, "u_c1": 3.5,
           "u_c2": 0.0, "u_c1_dot": 0.2, "u_c2_dot": 0.0, "t_c": 0.0}
-OUTPUTS = ("tau1", "tau2", "theta_hat1", "theta_hat2", "theta_hat3", "theta_hat4", "s1", "s2")
+OUTPUTS = ("tau1", "tau2", "theta_hat1", "theta_hat2", "theta_hat3", "theta_hat4", "s1", "s2", "tau1_demand",
+           "tau2_demand")
 
 
 def _refs(slave):

@@ -14,7 +14,8 @@ from pathlib import Path
 from triwheel.core.fmi import FmuLibrary, FmuSlave
 
 INPUTS = ["varphi_3", "phi", "u1", "u2"]
-OUTPUTS = ["tau1", "tau2", "theta_hat1", "theta_hat2", "theta_hat3", "theta_hat4", "s1", "s2"]
+OUTPUTS = ["tau1", "tau2", "theta_hat1", "theta_hat2", "theta_hat3", "theta_hat4", "s1", "s2", "tau1_demand",
+           "tau2_demand"]
 
 
 def main(fmus: Path, cycles: int) -> None:
