@@ -28,7 +28,8 @@ KINDS: dict[str, tuple[type[Component], Parameters, Callable[[Any], Component]]]
 }
 
 #: kind -> tuple of :class:`ParameterSpec`, in the order the FMUs list them.
-PARAMETERS: dict[str, tuple[ParameterSpec, ...]] = {kind: flat_specs(default) for kind, (_, default, _) in KINDS.items()}
+PARAMETERS: dict[str, tuple[ParameterSpec, ...]] = {kind: flat_specs(default)
+                                                    for kind, (_, default, _) in KINDS.items()}
 
 #: kind -> {input or output name: (unit, meaning)}.
 SIGNALS: dict[str, dict[str, tuple[str, str]]] = {kind: cls.signals for kind, (cls, _, _) in KINDS.items()}

@@ -66,7 +66,8 @@ def _entry(name: str, i: int) -> str:
     return f"{name[:-2]}{i}_0" if name.endswith("_0") else f"{name}{i}"
 
 
-def _slots(default: "DataclassInstance", only: tuple[str, ...] | None, suffix: str) -> Iterator[tuple[Field[Any], str, Any]]:
+def _slots(default: "DataclassInstance", only: tuple[str, ...] | None,
+           suffix: str) -> Iterator[tuple[Field[Any], str, Any]]:
     """(field, flat name, value) of every flat-visible field of a dataclass instance."""
     for f in fields(default):
         if only is None or f.name in only:

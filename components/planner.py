@@ -44,7 +44,8 @@ DEFAULT_START_HEADING_DEG = 45.0
 class PlannerParameters:
     """Waypoints and timing of the reference path."""
 
-    waypoints: tuple[tuple[float, float], ...] = parameter(SECTION_V_WAYPOINTS, "m", "planner waypoints 'x1,y1; x2,y2; ...'",
+    waypoints: tuple[tuple[float, float], ...] = parameter(
+        SECTION_V_WAYPOINTS, "m", "planner waypoints 'x1,y1; x2,y2; ...'",
                                  flat=(str, lambda w: format_waypoints(w), lambda s: parse_waypoints(s)))
     duration: float = parameter(DEFAULT_DURATION, "s", "time to run the path, t_f")
     clamp_start_heading: bool = parameter(True, "", "clamp the spline's start tangent to start_heading")

@@ -117,10 +117,10 @@ class ComponentSlave(Fmi2Slave):
         """The parameters as the component is built from them: the rule file found in the resources."""
         values = dict(self._params)
         if "rule_file" in values:
-            values["rule_file"] = resolve_rule_file(values["rule_file"], self.resources,
+            values["rule_file"] = resolve_rule_file(str(values["rule_file"]), self.resources,
                                                     __package__.rsplit(".", 1)[0])
         if values.get("omega_rule_file"):           # empty: the rule file's own Delta omega
-            values["omega_rule_file"] = resolve_rule_file(values["omega_rule_file"], self.resources,
+            values["omega_rule_file"] = resolve_rule_file(str(values["omega_rule_file"]), self.resources,
                                                           __package__.rsplit(".", 1)[0])
         return values
 
