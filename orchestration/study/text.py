@@ -23,3 +23,11 @@ def number(value, digits: int = 4, unit: str = "", scale: float = 1.0) -> str:
 def cm(value_m, digits: int = 3) -> str:
     """A length given in metres, shown in centimetres."""
     return number(value_m, digits, "cm", 100.0)
+
+
+def length(value_m, digits: int = 3) -> str:
+    """A length given in metres: in centimetres below 1 m, in metres from 1 m on."""
+    if isinstance(value_m, (int, float)) and not isinstance(value_m, bool) and math.isfinite(value_m) \
+            and abs(value_m) >= 1.0:
+        return number(value_m, digits, "m")
+    return cm(value_m, digits)

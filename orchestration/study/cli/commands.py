@@ -277,20 +277,12 @@ def _plan_text(spec) -> str:
 def report(args) -> int:
     with interrupts.importing():
         from ..report.make import check_seeds, make_report
-        from ..report.plan import make_plan
         from ..sweeps.cluster import check_worker_options
     check_seeds(args.seeds)
     check_worker_options(args.workers, args.worker_timeout)
     if args.dry_run:
-        from ..section_v.scenario import section_v_system
-        from ..sweeps.estimate import estimate_text
-        plan = make_plan(args.seeds)
-        t_end = float(args.t_end or section_v_system().stop_time or 0.0)
-        groups: dict = {}
-        for r in plan:
-            groups[r.group] = groups.get(r.group, 0) + 1
-        print(f"report: {len(plan)} runs of {t_end:g} s simulated ("
-              + ", ".join(f"{n} {g}" for g, n in groups.items()) + ")\n" + estimate_text(len(plan), t_end))
+        from ..report.make import dry_run_text
+        print(dry_run_text(args.seeds, args.t_end, args.workers))
         return 0
     with interrupts.importing():
         import dask.distributed  # noqa: F401 - imported now: a signal cannot cut it in half
@@ -299,7 +291,7 @@ def report(args) -> int:
     numbers = make_report(out, seeds=args.seeds, scheduler=args.scheduler, workers=args.workers, t_end=args.t_end,
                           fmu_dir=args.fmu_dir, progress=not (args.quiet or args.no_progress), verbose=args.verbose,
                           overwrite=args.overwrite)
-    from ..report.make import claims_text
+    from ..report.claims import claims_text
     print(claims_text(numbers["claims"]), end="")
     t = numbers["timing"]
     print(f"report: {Path(out) / 'report.html'} ({numbers['settings']['runs']} runs, {t['wall_time_s']:.0f} s wall, "

@@ -174,7 +174,7 @@ def build_parser() -> argparse.ArgumentParser:
     report = command("report", "run the Section V study (claims, ablations, baselines, Monte-Carlo, sensitivities) "
                                "and write an HTML report")
     report.add_argument("--seeds", type=int, default=DEFAULT_SEEDS, metavar="N",
-                        help=f"held-out noise seeds of the Monte-Carlo (default {DEFAULT_SEEDS})")
+                        help=f"held-out noise seeds per kinematic law (default {DEFAULT_SEEDS}, at least 6)")
     report.add_argument("--t-end", type=float, metavar="S", help="run length [s] (default: the system's, 45 s)")
     _cluster(report)
     report.add_argument("--no-progress", action="store_true", help="no progress output")

@@ -5,7 +5,11 @@
   differences of ``mass_matrix`` (M depends on phi only), so the check does not reuse C.
 - Eq. (40): with tau and Theta_hat_dot from the ``DynamicController`` block and u_dot from the
   plant's ``acceleration`` (true Theta), V = 1/2 s'Ms + 1/2 Theta_tilde' Gamma Theta_tilde has
-  V_dot = -s' K_s s in continuous time, on random states.
+  V_dot = -s'K_s s in continuous time, on random states.
+
+Each check has a falsifier, the same test on something it must reject: Lemma 1 on M built from
+an estimate Theta_hat (the clean run's last one), Lemma 2 with C_11 missing the paper's factor
+0.5, eq. (40) with Gamma read as a direct gain (Theta_hat_dot = -Gamma Delta' s).
 """
 
 import numpy as np
@@ -35,26 +39,36 @@ def _dM(phi, theta, eta_a, h=DIFF_STEP):
     return (_matrix(up) - _matrix(down)) / (2 * h)
 
 
-def lemma1(robot=None, points: int = 721) -> dict:
-    """Smallest eigenvalue and largest asymmetry of M(phi) for phi in [-pi, pi]."""
+def lemma1(robot=None, points: int = 721, Theta=None) -> dict:
+    """Smallest eigenvalue and largest asymmetry of M(phi) for phi in [-pi, pi] (``Theta``: in place of
+    the robot's, e.g. an estimate)."""
     robot = robot or RobotParameters()
+    Theta = tuple(robot.Theta if Theta is None else Theta)
     min_eig, asym = np.inf, 0.0
     for phi in np.linspace(-np.pi, np.pi, points):
-        M = _matrix(dynamics.mass_matrix(phi, robot.Theta, robot.eta_a))
+        M = _matrix(dynamics.mass_matrix(phi, Theta, robot.eta_a))
         asym = max(asym, abs(M[0, 1] - M[1, 0]))
         min_eig = min(min_eig, float(np.linalg.eigvalsh(0.5 * (M + M.T)).min()))
     return {"grid_points": points, "min_eigenvalue": min_eig, "max_asymmetry": asym,
             "passed": bool(min_eig > 0.0 and asym == 0.0)}
 
 
-def lemma2(robot=None, phis: int = 181, u2s: int = 21) -> dict:
-    """max|Pi + Pi'| / max|Pi| with Pi = Mdot - 2C over phi in [-pi, pi], u2 in [-5, 5] rad/s."""
+def _coriolis_without_half(phi, u2, Theta, eta_a):
+    """C of eq. (31) with C_11 = (Theta1 - Theta2) u2 sin 2 phi: the paper's factor 0.5 dropped."""
+    (c11, c12), row2 = dynamics.coriolis_matrix(phi, u2, Theta, eta_a)
+    return ((2.0 * c11, c12), row2)
+
+
+def lemma2(robot=None, phis: int = 181, u2s: int = 21, mutant: bool = False) -> dict:
+    """max|Pi + Pi'| / max|Pi| with Pi = Mdot - 2C over phi in [-pi, pi], u2 in [-5, 5] rad/s
+    (``mutant``: C_11 without its factor 0.5)."""
     robot = robot or RobotParameters()
+    coriolis = _coriolis_without_half if mutant else dynamics.coriolis_matrix
     worst, scale = 0.0, 0.0
     for phi in np.linspace(-np.pi, np.pi, phis):
         dM = _dM(phi, robot.Theta, robot.eta_a)
         for u2 in np.linspace(-5.0, 5.0, u2s):
-            Pi = dM * u2 - 2.0 * _matrix(dynamics.coriolis_matrix(phi, u2, robot.Theta, robot.eta_a))
+            Pi = dM * u2 - 2.0 * _matrix(coriolis(phi, u2, robot.Theta, robot.eta_a))
             worst = max(worst, float(np.abs(Pi + Pi.T).max()))
             scale = max(scale, float(np.abs(Pi).max()))
     ratio = worst / scale if scale > 0 else float("inf")
@@ -62,8 +76,9 @@ def lemma2(robot=None, phis: int = 181, u2s: int = 21) -> dict:
             "relative": ratio, "tolerance": SKEW_TOLERANCE, "passed": bool(ratio <= SKEW_TOLERANCE)}
 
 
-def lyapunov(n: int = 500, seed: int = 40, robot=None) -> dict:
-    """V_dot + s'K_s s over ``n`` random states (continuous time), relative to V_dot's terms."""
+def lyapunov(n: int = 500, seed: int = 40, robot=None, gamma_direct: bool = False) -> dict:
+    """V_dot + s'K_s s over ``n`` random states (continuous time), relative to V_dot's terms
+    (``gamma_direct``: Theta_hat_dot = -Gamma Delta' s, Gamma read as a direct gain)."""
     robot = robot or RobotParameters()
     theta_true = np.array(robot.Theta)
     rng = np.random.default_rng(seed)
@@ -88,6 +103,8 @@ def lyapunov(n: int = 500, seed: int = 40, robot=None) -> dict:
         before = np.array(ctrl.get_state()[1:])
         ctrl.do_step(0.0, READ_PERIOD)
         theta_hat_dot = (np.array(ctrl.get_state()[1:]) - before) / READ_PERIOD
+        if gamma_direct:                                # -Gamma Delta' s = Gamma^2 (-Gamma^-1 Delta' s)
+            theta_hat_dot = np.array(Gamma) ** 2 * theta_hat_dot
         u_dot = np.array(dynamics.acceleration(phi, u[0], u[1], tau[0], tau[1], tuple(theta_true), robot.eta_a))
         lam = np.array(Lambda)
         us_dot = uc_dot - lam * (u - uc)                # u_s = u_c - Lambda y_tilde (37)
@@ -107,4 +124,6 @@ def lyapunov(n: int = 500, seed: int = 40, robot=None) -> dict:
 
 
 def all_checks() -> dict:
-    return {"lemma1": lemma1(), "lemma2": lemma2(), "lyapunov": lyapunov()}
+    """The three checks and their falsifiers (Lemma 1's needs a run's Theta_hat: ``lemma1(Theta=...)``)."""
+    return {"lemma1": lemma1(), "lemma2": lemma2(), "lyapunov": lyapunov(),
+            "lemma2_falsifier": lemma2(mutant=True), "lyapunov_falsifier": lyapunov(gamma_direct=True)}

@@ -1,172 +1,308 @@
-"""The claims table of ``triwheel report``: each claim, its threshold and reason, what the runs show.
+"""The claims of ``triwheel report``: each a test with a threshold and its reason, applied to the runs
+that make the claim and, the same test, to a falsifier that must fail it.
 
-Every row is computed from the report's numbers (``report_analysis``, ``report_checks``);
-nothing here is typed in but the thresholds, each with its reason.
+A row: ``{id, source, quote, test, reason, result, holds, falsifier, falsifier_result,
+falsifier_holds}``. ``source`` is "paper" (``quote`` is the paper's sentence) or "check" (a check of
+the code: the lemmas, eq. (40), the FMUs against the in-process models). A claim is shown when it
+holds and its falsifier does not. Nothing here is typed in but the thresholds, each with its reason.
 """
 
 import math
+from collections.abc import Callable
+from typing import Any
 
-#: Clean run, final errors: position 1 cm (the 10 m initial error down 1000 x: three decades on
-#: the log panel), heading and steering 0.5 deg (the 45 deg initial heading error down 90 x).
+from ..text import length, number
+from . import plan as report_plan
+from .analysis import OFF_PATH_RMS_M, ok
+from .stats import ALPHA, significant_lower
+
+#: Clean run, final errors: position 1 cm (the 10 m initial error down 1000 times: three decades),
+#: heading and steering 0.5 deg (the 45 deg initial heading error down 90 times).
 FINAL_POSITION_M, FINAL_ANGLE_DEG = 0.01, 0.5
-#: Sensor noise of Sec. V: 10 cm on x and y, so the measured position is off by sqrt(2) 10 cm =
-#: 14.1 cm RMS. "Works quite well" read as: the true error stays well below what the sensor sees,
-#: median second-half RMS <= 8.5 cm (0.6 of it) and 95th percentile <= 13 cm (below it), no run lost.
-NOISY_MEDIAN_M, NOISY_P95_M = 0.085, 0.13
+#: The sensor's own position error: 10 cm on x and y, so sqrt(2) x 10 cm RMS (Sec. V).
 SENSOR_RMS_M = math.sqrt(2) * 0.10
-#: "Significantly reduce the steady-state errors": with the line-of-sight input the second-half
-#: RMS is at most half the RMS without it, clean and noisy (median).
+#: The sensor's heading noise, one standard deviation (Sec. V) [deg].
+SENSOR_HEADING_DEG = 5.0
+#: "Significantly reduce": at least halve.
 LOS_FACTOR = 2.0
-#: "Parallel to the reference": the position error stays above 5 sensor sigmas (0.5 m) in the
-#: second half while the heading error is within one sensor sigma (5 deg) RMS.
-PARALLEL_MIN_M, PARALLEL_MAX_HEADING_DEG = 0.5, 5.0
-#: No compensator: the robot does not come back, second-half RMS >= 1 m (10 % of the start error).
-NO_COMPENSATOR_MIN_M = 1.0
-#: Theta_hat "need not converge": some entry ends more than 10 % away from the true value.
-THETA_OFF = 0.10
-#: Plant-mass uncertainty accommodated: the RMS does not follow the mass factor, |r| <= 0.5.
-MASS_CORRELATION_MAX = 0.5
+#: "Parallel": off the path by at least 5 position sigmas, aligned with it to a heading sigma, and the
+#: error vector changing by at most a quarter of the distance the reference covers (0 for a shifted
+#: copy of the reference, 1/2 for a copy 1.5 times its size).
+PARALLEL_MIN_M, PARALLEL_MAX_DRIFT = 0.5, 0.25
+#: "Zig-zag": the heading swings wider than one sigma of the sensor's heading noise, in a clean run,
+#: while the robot stays within 1 m of the path (it swings about it, it has not left it).
+ZIGZAG_MIN_STD_DEG, ZIGZAG_MAX_M = SENSOR_HEADING_DEG, 1.0
+#: "Not tracked": 10 % of the 10 m start error remains.
+NOT_TRACKED_M = 1.0
+#: "Accommodates uncertain parameters": at a tenth of the paper's spin gain, the clean error of any
+#: plant condition at most half again that of the nominal plant at the paper's gains.
+ADAPTATION_FACTOR = 1.5
+#: The paper's rates [Hz]: compensator, controller, plant (Sec. V).
+PAPER_RATES_HZ = {"KinematicCompensator": 10.0, "DynamicController": 100.0, "Plant": 1000.0}
 
 
-def _f(v, unit="", digits=3):
-    if v is None:
-        return "n/a"
-    if isinstance(v, float) and math.isinf(v):
-        return "inf"
-    return f"{v:.{digits}g}{unit}"
+def _cm(v) -> str:
+    return length(v, 4)
 
 
-def _cm(v):
-    return "n/a" if v is None else f"{100 * v:.3g} cm"
+def _deg(v) -> str:
+    return "n/a" if v is None else f"{number(v)} deg"
 
 
-def _claim(cid, source, claim, threshold, shown, passed):
-    return {"id": cid, "source": source, "claim": claim, "threshold": threshold, "shown": shown,
-            "passed": bool(passed)}
+def row(cid: str, source: str, quote: str | None, test: str, reason: str, subject: Any, falsifier: str,
+        counter: Any, judge: Callable[[Any], tuple[bool, str]]) -> dict[str, Any]:
+    """A claim: ``judge`` (the test) applied to ``subject`` and to the falsifier's ``counter``."""
+    holds, result = judge(subject)
+    f_holds, f_result = judge(counter)
+    return {"id": cid, "source": source, "quote": quote, "test": test, "reason": reason, "result": result,
+            "holds": bool(holds), "falsifier": falsifier, "falsifier_result": f_result,
+            "falsifier_holds": bool(f_holds), "shown": bool(holds and not f_holds)}
 
 
-def evaluate(numbers: dict) -> list:
-    """The claims table from the report's numbers (the dict written to report.json)."""
-    ab, mc, checks, th = numbers["ablation"], numbers["montecarlo"], numbers["checks"], numbers["theta"]
-    base = ab["baseline"]["clean"]
+def _failed(m) -> str:
+    """'failed at t = ... s' (the error's first clause), or 'missing'."""
+    if not m:
+        return "missing"
+    error = str(m.get("error") or "")
+    why = " (diverged)" if "diverged" in error else (f": {error[:60]}" if error else "")
+    return f"{m.get('status')} at t = {number(m.get('t_reached_s'))} s{why}"
+
+
+def _final(m) -> tuple[bool, str]:
+    if not ok(m) or m.get("position_error_final_m") is None:
+        return False, _failed(m)
+    p, h, s = m["position_error_final_m"], m["heading_error_final_deg"], m["steering_error_final_deg"]
+    holds = p < FINAL_POSITION_M and abs(h) < FINAL_ANGLE_DEG and abs(s) < FINAL_ANGLE_DEG
+    return holds, f"final position {_cm(p)}, heading {_deg(h)}, steering {_deg(s)}"
+
+
+def _noise(d) -> tuple[bool, str]:
+    if not d:
+        return False, "no runs"
+    ci = d["median_ci95"] or [math.inf, math.inf]
+    holds = d["failed"] == 0 and ci[1] < SENSOR_RMS_M and d["p95"] < SENSOR_RMS_M and d["worst"] < OFF_PATH_RMS_M / 2
+    return holds, (f"{d['n']} seeds, {d['failed']} failed: median {_cm(d['median'])} (95 % interval "
+                   f"{_cm(ci[0])} - {_cm(ci[1])}), p95 {_cm(d['p95'])}, worst {_cm(d['worst'])}")
+
+
+def _rates(m) -> tuple[bool, str]:
+    m, configured = m
+    steps, t = m.get("steps") or {}, m.get("t_reached_s") or 0.0
+    rates = {k: steps.get(k, 0) / t if t else 0.0 for k in configured}
+    at_rates = all(abs(rates[k] - configured[k]) < 1e-6 * configured[k] for k in configured)
+    holds, text = _final(m)
+    text = ("steps per second " + ", ".join(f"{k} {number(v)}" for k, v in rates.items())
+            + f" up to t = {number(t)} s; " + text)
+    return holds and at_rates, text
+
+
+def _reduces(pair) -> tuple[bool, str]:
+    a, b = pair                                  # with, without (each a variant of analysis._variant)
+    ca, cb = (a["clean"] or {}).get("position_error_rms_second_half_m"), \
+        (b["clean"] or {}).get("position_error_rms_second_half_m")
+    cmp = a.get("paired")
+    ratio = None
+    if a["noisy"] and b["noisy"] and b["noisy"]["median"] > 0:
+        ratio = a["noisy"]["median"] / b["noisy"]["median"]
+    holds = (ca is not None and cb is not None and ca * LOS_FACTOR <= cb and ratio is not None
+             and ratio * LOS_FACTOR <= 1.0 and significant_lower(cmp))
+    p = None if not cmp else cmp["p_value"]
+    return holds, (f"clean {_cm(ca)} against {_cm(cb)}; noisy median {_cm((a['noisy'] or {}).get('median'))} "
+                   f"against {_cm((b['noisy'] or {}).get('median'))}, lower on "
+                   f"{cmp['variant_lower'] if cmp else 'n/a'} of {cmp['n'] if cmp else 'n/a'} seeds, "
+                   f"p = {number(p) if p is not None else 'n/a'}")
+
+
+def _parallel(m) -> tuple[bool, str]:
+    if not ok(m) or m.get("error_drift") is None:
+        return False, f"{(m or {}).get('status', 'missing')}"
+    e, d, h = m["error_mean_second_half_m"], m["error_drift"], m["heading_error_rms_second_half_deg"]
+    holds = e >= PARALLEL_MIN_M and h <= SENSOR_HEADING_DEG and d <= PARALLEL_MAX_DRIFT
+    return holds, f"mean |error| {_cm(e)}, heading RMS {_deg(h)}, error drift {number(d)}"
+
+
+def _zigzag(m) -> tuple[bool, str]:
+    if not ok(m) or m.get("heading_error_std_second_half_deg") is None:
+        return False, f"{(m or {}).get('status', 'missing')}"
+    s, e = m["heading_error_std_second_half_deg"], m["error_mean_second_half_m"]
+    return s >= ZIGZAG_MIN_STD_DEG and e <= ZIGZAG_MAX_M, f"heading swing (std) {_deg(s)}, mean |error| {_cm(e)}"
+
+
+def _not_tracked(m) -> tuple[bool, str]:
+    r = (m or {}).get("position_error_rms_second_half_m")
+    return r is not None and r >= NOT_TRACKED_M, f"second-half RMS {_cm(r)}"
+
+
+def _accommodates(subject) -> tuple[bool, str]:
+    cells, nominal = subject
+    limit = ADAPTATION_FACTOR * nominal
+    values = {plant: (c["clean"] or {}).get("position_error_rms_second_half_m") for plant, c in cells.items()}
+    holds = all(v is not None and v <= limit for v in values.values())
+    return holds, ", ".join(f"{p} {_cm(v)}" for p, v in values.items()) + f" (limit {_cm(limit)})"
+
+
+def _lemma1(c) -> tuple[bool, str]:
+    return c["passed"], (f"smallest eigenvalue {number(c['min_eigenvalue'])} kg.m2, "
+                         f"asymmetry {number(c['max_asymmetry'])}")
+
+
+def _lemma2(c) -> tuple[bool, str]:
+    return c["passed"], f"max|Pi + Pi'| / max|Pi| = {number(c['relative'])}"
+
+
+def _lyapunov(c) -> tuple[bool, str]:
+    return c["passed"], f"largest relative residual {number(c['max_relative_residual'])} over {c['states']} states"
+
+
+def _same_bits(c) -> tuple[bool, str]:
+    return all(c.values()), ", ".join(f"{k}: {'same bits' if v else 'differs'}" for k, v in c.items())
+
+
+def evaluate(numbers: dict) -> list[dict[str, Any]]:
+    """The claims from the report's numbers (the dict written to report.json)."""
+    held, ab, ad, sens, checks = (numbers["laws"], numbers["ablation"], numbers["adaptation"],
+                                  numbers["sensitivity"], numbers["checks"])
+    fuzzy_clean = held["fuzzy"]["clean"]
     rows = []
-
-    fin = [base.get(k) for k in ("position_error_final_m", "heading_error_final_deg", "steering_error_final_deg")]
-    good = base["status"] == "ok" and None not in fin
-    rows.append(_claim(
-        "errors_to_zero", "Sec. V, Fig. 7",
-        "The errors of x_r, y_r, theta and phi are driven asymptotically to zero.",
-        f"clean run, final |position error| < {_cm(FINAL_POSITION_M)}, |heading|, |steering| < {FINAL_ANGLE_DEG} deg",
-        f"final {_cm(fin[0])}, heading {_f(fin[1], ' deg')}, steering {_f(fin[2], ' deg')}; "
-        f"settled below 0.2 m at {_f(base.get('settle_time_s'), ' s')}",
-        good and fin[0] < FINAL_POSITION_M and abs(fin[1]) < FINAL_ANGLE_DEG and abs(fin[2]) < FINAL_ANGLE_DEG))
-
-    rms = mc.get("rms_m") or {}
-    rows.append(_claim(
-        "noise", "Sec. V",
-        "With 10 cm / 5 deg sensor errors the hierarchical controller works quite well.",
-        f"Monte-Carlo (seeds > 10000, plant masses x U(0.7, 1.3)): no failed run, median second-half RMS "
-        f"<= {_cm(NOISY_MEDIAN_M)}, 95th percentile <= {_cm(NOISY_P95_M)} (the sensor's own error is "
-        f"{_cm(SENSOR_RMS_M)} RMS)",
-        f"{mc['runs']} runs, {mc['failed']} failed; median {_cm(rms.get('median'))}, p95 {_cm(rms.get('p95'))}, "
-        f"worst {_cm(rms.get('max'))}",
-        mc["failed"] == 0 and rms.get("median") is not None and rms["median"] <= NOISY_MEDIAN_M
-        and rms["p95"] <= NOISY_P95_M))
-
-    steps = base.get("steps") or {}
-    noisy_base = ab["baseline"]["noisy_median_rms_m"]
-    t = base.get("t_reached_s") or 0.0
-    rates = {k: (v / t if t else None) for k, v in steps.items()}
-    rates_ok = (steps and abs(rates.get("KinematicCompensator", 0) - 10) < 1e-6
-                and abs(rates.get("DynamicController", 0) - 100) < 1e-6 and abs(rates.get("Plant", 0) - 1000) < 1e-6)
-    rows.append(_claim(
-        "multirate", "Sec. IV-A, V",
-        "Compensator, controller and plant at 10 Hz, 100 Hz and 1 kHz are feasible.",
-        f"the baseline ran at those rates (steps counted), its clean run meets the first claim and its noisy "
-        f"runs' median RMS is below the sensor's error ({_cm(SENSOR_RMS_M)})",
-        "steps per second " + ", ".join(f"{k} {_f(v)}" for k, v in rates.items()) + f"; noisy median {_cm(noisy_base)}",
-        bool(rates_ok) and rows[0]["passed"] and noisy_base is not None and noisy_base < SENSOR_RMS_M))
-
-    nl = ab["no_line_of_sight"]
-    c_with, c_without = base.get("position_error_rms_second_half_m"), (nl["clean"] or {}).get("position_error_rms_second_half_m")
-    n_with, n_without = noisy_base, nl["noisy_median_rms_m"]
-    vals = (c_with, c_without, n_with, n_without)
-    los_ok = None not in vals and c_with * LOS_FACTOR <= c_without and n_with * LOS_FACTOR <= n_without \
-        and nl["clean"]["status"] == "ok"
-    rows.append(_claim(
-        "line_of_sight", "Sec. IV-B",
-        "Including the line-of-sight angle significantly reduces the steady-state errors.",
-        f"second-half RMS with it at most 1/{LOS_FACTOR:g} of the RMS without it (the angle without effect), clean and noisy median",
-        f"clean {_cm(c_with)} with vs {_cm(c_without)} without; noisy median {_cm(n_with)} vs {_cm(n_without)}",
-        los_ok))
-
-    nlc = nl["clean"] or {}
-    par = nlc.get("position_error_rms_second_half_m"), nlc.get("heading_error_rms_second_half_deg")
-    rows.append(_claim(
-        "parallel_without_los", "Sec. IV-B",
-        "With the heading error only (no line of sight) the vehicle may trace a trajectory parallel to the reference.",
-        f"clean run without line of sight: second-half position RMS >= {_cm(PARALLEL_MIN_M)} with heading RMS "
-        f"<= {PARALLEL_MAX_HEADING_DEG} deg",
-        f"position RMS {_cm(par[0])}, heading RMS {_f(par[1], ' deg')}",
-        None not in par and par[0] >= PARALLEL_MIN_M and par[1] <= PARALLEL_MAX_HEADING_DEG))
-
-    nc = ab["no_compensator"]["clean"] or {}
-    head = numbers.get("no_compensator_heading") or {}
-    rows.append(_claim(
-        "no_compensator", "Sec. IV-A (the reason for the hierarchy)",
-        "Without the kinematic compensator the robot does not return to the path: it replays the planned motion "
-        "from its own start.",
-        f"clean run with every consequent ZE (Delta u = 0): second-half position RMS >= {_cm(NO_COMPENSATOR_MIN_M)}",
-        f"position RMS {_cm(nc.get('position_error_rms_second_half_m'))}, final {_cm(nc.get('position_error_final_m'))}; heading "
-        f"error {_f(head.get('initial_deg'), ' deg')} at the start, {_f(head.get('second_half_mean_deg'), ' deg')} "
-        f"+- {_f(head.get('second_half_std_deg'), ' deg')} in the second half",
-        nc.get("position_error_rms_second_half_m") is not None and nc["position_error_rms_second_half_m"] >= NO_COMPENSATOR_MIN_M))
-
-    rel = th.get("relative_error")
-    rows.append(_claim(
-        "theta_hat", "not claimed (Sec. V gives Theta_true only)",
-        "Tracking does not need Theta_hat to converge to Theta_true.",
-        f"the clean run meets the first claim while some entry of Theta_hat(t_end) is more than "
-        f"{100 * THETA_OFF:.0f} % from Theta_true",
-        "Theta_hat(t_end) = [" + ", ".join(_f(v) for v in (th.get("final") or [])) + "], Theta_true = ["
-        + ", ".join(_f(v) for v in th["true"]) + "], relative errors ["
-        + ", ".join(f"{100 * v:.0f} %" for v in (rel or [])) + "]",
-        rows[0]["passed"] and rel is not None and max(rel) > THETA_OFF))
-
-    fr = ab["frozen_adaptation"]
-    corr = mc.get("rms_mass_correlation")
-    rows.append(_claim(
-        "adaptation", "Sec. IV-C, V",
-        "The adaptive law accommodates the unknown parameters (plant masses off by up to 30 %).",
-        f"no Monte-Carlo run fails and the RMS does not follow the mass factor (|correlation| <= {MASS_CORRELATION_MAX})",
-        f"correlation of RMS with the mass factor {_f(corr, digits=2)}; frozen adaptation (Gamma = 1e12): clean "
-        f"{_cm((fr['clean'] or {}).get('position_error_rms_second_half_m'))}, noisy median {_cm(fr['noisy_median_rms_m'])} "
-        f"vs adaptive {_cm(c_with)}, {_cm(noisy_base)}",
-        mc["failed"] == 0 and corr is not None and abs(corr) <= MASS_CORRELATION_MAX))
-
-    f_clean, f_noisy = (fr["clean"] or {}).get("position_error_rms_second_half_m"), fr["noisy_median_rms_m"]
-    rows.append(_claim(
-        "adaptation_matters", "implied by Sec. IV-C (not stated)",
-        "The adaptation improves tracking over a frozen estimate Theta_hat = Theta_hat(0).",
-        "second-half RMS of the adaptive controller below that with Gamma = 1e12, clean and noisy median",
-        f"adaptive {_cm(c_with)} clean, {_cm(noisy_base)} noisy; frozen {_cm(f_clean)}, {_cm(f_noisy)}",
-        None not in (c_with, noisy_base, f_clean, f_noisy) and c_with < f_clean and noisy_base < f_noisy))
-
-    l1, l2, ly = checks["lemma1"], checks["lemma2"], checks["lyapunov"]
-    rows.append(_claim(
-        "lemma1", "Lemma 1", "M(y) is symmetric positive definite.",
-        f"on {l1['grid_points']} values of phi in [-pi, pi]: M exactly symmetric, smallest eigenvalue > 0",
-        f"smallest eigenvalue {_f(l1['min_eigenvalue'])} kg m^2, largest asymmetry {_f(l1['max_asymmetry'])}",
-        l1["passed"]))
-    rows.append(_claim(
-        "lemma2", "Lemma 2", "Mdot - 2C is skew-symmetric.",
-        f"on a {l2['grid_points']}-point grid of (phi, u2): max|Pi + Pi^T| <= {l2['tolerance']:g} max|Pi| "
-        "(Mdot by central differences)",
-        f"max|Pi + Pi^T| / max|Pi| = {_f(l2['relative'], digits=2)}", l2["passed"]))
-    rows.append(_claim(
-        "lyapunov", "eq. (40)",
-        "With the control and adaptive laws, V = 1/2 s'Ms + 1/2 Theta_tilde' Gamma Theta_tilde has V_dot = -s'K_s s.",
-        f"on {ly['states']} random states (continuous time): |V_dot + s'K_s s| <= {ly['tolerance']:g} x the largest term",
-        f"largest relative residual {_f(ly['max_relative_residual'], digits=2)}, largest V_dot {_f(ly['max_V_dot'])}",
-        ly["passed"]))
+    rows.append(row(
+        "errors_to_zero", "paper",
+        "It is seen that not only the errors of the privileged coordinates, but also those of the non-privileged "
+        "coordinates, in the set of system variables are driven asymptotically to zero.",
+        f"clean Section V run: final |position error| < {_cm(FINAL_POSITION_M)}, |heading| and |steering| errors "
+        f"< {_deg(FINAL_ANGLE_DEG)}",
+        "the 10 m start error down 1000 times (three decades on the log panel), the 45 deg heading error 90 times",
+        fuzzy_clean, "the compensator off (every consequent ZE)", ab["compensator off"]["clean"], _final))
+    tf_last = f"{report_plan.T_F_VALUES_S[-1]:g} s"
+    rows.append(row(
+        "noise", "paper",
+        "Furthermore, simulations were also conducted in the presence of sensor errors, such as 10 cm in position "
+        "and 5° in angle, for which the hierarchical controller works quite well.",
+        f"held-out seeds: no failed run, the 95 % interval of the median second-half RMS and the 95th percentile "
+        f"below {_cm(SENSOR_RMS_M)}, the worst below {_cm(OFF_PATH_RMS_M / 2)}",
+        f"{_cm(SENSOR_RMS_M)} is the sensor's own error (sqrt(2) x 10 cm): the robot is nearer the path than its "
+        "measurement is to the robot, for 95 % of the seeds, and no run leaves the path; not the targets the "
+        "membership functions were chosen for",
+        held["fuzzy"]["noisy"], f"the same controller with the path run in t_f = {tf_last}",
+        sens["t_f"][tf_last]["noisy"], _noise))
+    fmu = numbers["fmu"]
+    rows.append(row(
+        "multirate", "paper",
+        "It shall be shown later by simulation that the proposed hierarchical controller with different sampling "
+        "rates is feasible.",
+        "through the FMUs, each stepping at its own rate (steps counted against the rates set): the clean run "
+        "reaches t_end and meets the test of errors_to_zero",
+        "the rates are the claim (10 Hz, 100 Hz, 1 kHz in Sec. V); feasible = the co-simulation at those rates "
+        "tracks",
+        (fmu["clean"], PAPER_RATES_HZ), "the FMUs with the controller at 50 Hz",
+        (fmu["controller_50hz"], {**PAPER_RATES_HZ, "DynamicController": 50.0}), _rates))
+    paper_few = sens["t_f"]["paper"]
+    rows.append(row(
+        "line_of_sight", "paper", "Its inclusion in the algorithm here can significantly reduce the steady-state "
+        "errors.",
+        f"second-half RMS with the line of sight at most 1/{LOS_FACTOR:g} of that without it (removed from Delta "
+        f"omega, Delta v unchanged): clean, and noisy median with the lower RMS on most seeds, Wilcoxon p < {ALPHA:g}",
+        "'significantly' read as at least halving, and not by chance over the seeds",
+        ({**paper_few, "paired": _reverse(ab["no line of sight in Delta omega"].get("paired_rms"))},
+         ab["no line of sight in Delta omega"]),
+        "the same test on a change that should not matter: the controller at 200 Hz against the paper's",
+        (_as_with(sens["controller rate"]["200 Hz"]), paper_few), _reduces))
+    rows.append(row(
+        "parallel_path", "paper",
+        "This is because if only θ_e is considered, the line-of-sight angle can not be adjusted and the vehicle "
+        "may trace a trajectory parallel to the reference one.",
+        f"clean run: second half, mean |error| >= {_cm(PARALLEL_MIN_M)}, heading RMS <= {_deg(SENSOR_HEADING_DEG)}, "
+        f"error drift <= {PARALLEL_MAX_DRIFT:g}",
+        "off the path by 5 sensor sigmas, aligned with it to one, and moving as the reference moves: the error "
+        "drift sum|e_k+1 - e_k| / sum|p_d,k+1 - p_d,k| is 0 for a shifted copy of the reference, 1/2 for a copy "
+        "1.5 times its size",
+        ab["no line of sight in Delta omega"]["clean"], "the line of sight removed from Delta v too",
+        ab["no line of sight at all"]["clean"], _parallel))
+    rows.append(row(
+        "zig_zag", "paper",
+        "On the other hand, if only ϑ_e is included, the compensated value $\\Delta \\omega$ may exhibit a chattering "
+        "phenomenon, which may lead to zig-zag motions of the vehicle.",
+        f"clean run: second-half heading error's standard deviation >= {_deg(ZIGZAG_MIN_STD_DEG)}, mean |error| "
+        f"<= {_cm(ZIGZAG_MAX_M)}",
+        "without noise, a heading that swings wider than the sensor's heading noise (one sigma) about a path the "
+        "robot still follows",
+        ab["line of sight only"]["clean"], "the paper's controller (heading error and line of sight)", fuzzy_clean,
+        _zigzag))
+    rows.append(row(
+        "no_compensator", "paper",
+        "However, the desired $\\mathbf{z}_d(t)$ may not be tracked if the initial condition is not perfect, or "
+        "disturbances occur during the motion without taking (16) into consideration.",
+        f"clean run with Delta u = 0 (every consequent ZE): second-half RMS >= {_cm(NOT_TRACKED_M)}",
+        "10 % of the 10 m start error: the robot has not come back",
+        ab["compensator off"]["clean"], "the paper's controller", fuzzy_clean, _not_tracked))
+    gain = report_plan.REDUCED_GAIN
+    cells = {k: c for k, c in ad["cells"].items() if c["gain"] == gain}
+    nominal_rms = (fuzzy_clean or {}).get("position_error_rms_second_half_m") or math.inf
+    rows.append(row(
+        "adaptation", "paper",
+        "A fuzzy logic system is used to implement the kinematic compensator, and an adaptive sliding-mode "
+        "controller is adopted in the dynamic level to accommodate uncertain parameters.",
+        f"K_s1 = {report_plan.REDUCED_K_S1:g} N.m.s (a tenth of the paper's), clean runs of the plant nominal, "
+        f"masses x 0.8 and x 1.2, payloads +20 and +40 kg: every second-half RMS at most {ADAPTATION_FACTOR:g} "
+        "times the nominal plant's at the paper's gains",
+        "at the paper's gains the sliding term alone tracks (see the adaptation table); with a weaker one the "
+        "estimate must do the work: the unknown parameters may cost half again the nominal error, not more",
+        ({c["plant"]: c["adaptive"] for c in cells.values()}, nominal_rms),
+        f"the estimate frozen at Theta_hat(0) (Gamma = {report_plan.FROZEN_GAMMA:g}), same gains and plants",
+        ({c["plant"]: c["frozen"] for c in cells.values()}, nominal_rms), _accommodates))
+    rows.append(row(
+        "lemma1", "check",
+        "Lemma 1: $\\mathbf{M}(\\mathbf{y})$ is an $m \\times m$ positive-definite symmetric matrix.",
+        f"on {checks['lemma1']['grid_points']} values of phi in [-pi, pi]: M(Theta_true) exactly symmetric, smallest "
+        "eigenvalue > 0", "a positive-definite matrix has a positive smallest eigenvalue; M is built symmetric",
+        checks["lemma1"], "the same test on M(Theta_hat(t_end)) of the clean run (an estimate, not the plant)",
+        checks["lemma1_falsifier"], _lemma1))
+    rows.append(row(
+        "lemma2", "check",
+        "Lemma 2: The matrix $\\mathbf{\\Pi} = \\dot{\\mathbf{M}}(\\mathbf{y}) - 2\\mathbf{C}(\\mathbf{y}, "
+        "\\dot{\\mathbf{y}})$ is skew-symmetric.",
+        f"on a {checks['lemma2']['grid_points']}-point grid of (phi, u2): max|Pi + Pi'| <= "
+        f"{number(checks['lemma2']['tolerance'])} max|Pi|, Mdot by central differences",
+        "the central difference's error (h = 1e-6: truncation 1e-12, rounding 2e-10) with a margin of 5000",
+        checks["lemma2"], "the same test with C_11 missing the paper's factor 0.5", checks["lemma2_falsifier"],
+        _lemma2))
+    rows.append(row(
+        "lyapunov", "check",
+        "one can show by Lyapunov analysis [24] that $\\mathbf{u} \\rightarrow \\mathbf{u}_c$ and $\\mathbf{y} "
+        "\\rightarrow \\mathbf{y}_c$ asymptotically.",
+        f"on {checks['lyapunov']['states']} random states: V = 1/2 s'Ms + 1/2 Theta_tilde' Gamma Theta_tilde has "
+        f"|V_dot + s'K_s s| <= {number(checks['lyapunov']['tolerance'])} x its largest term",
+        "Theta_hat_dot is read off one forward-Euler step of the block (rounding ~1e-10), a margin of 100",
+        checks["lyapunov"], "the same test with Gamma read as a direct gain (Theta_hat_dot = -Gamma Delta' s)",
+        checks["lyapunov_falsifier"], _lyapunov))
+    oracle = numbers["oracle"]
+    rows.append(row(
+        "fmu_equals_in_process", "check", None,
+        "every column the detail runs record (every 10 ms) is the same float, bit for bit, through the FMUs and "
+        "in process: the clean run and the first held-out seed",
+        "the statistics run in process: they stand for the FMUs only if both give the same bits",
+        oracle["same"], f"the in-process clean run with the plant's m_p changed by {report_plan.ORACLE_PERTURBATION:g}"
+        " (relative) against the FMU clean run", oracle["perturbed"], _same_bits))
     return rows
+
+
+def _reverse(cmp):
+    """A paired comparison of (variant, reference) seen from the reference."""
+    if not cmp:
+        return cmp
+    return {**cmp, "names": ["variant", "reference"], "variant_lower": cmp["reference_lower"],
+            "reference_lower": cmp["variant_lower"],
+            "median_difference": None if cmp["median_difference"] is None else -cmp["median_difference"]}
+
+
+def _as_with(variant):
+    """A sensitivity value as the 'with' side of _reduces: its paired comparison against the paper's."""
+    return {**variant, "paired": variant.get("paired_rms")}
+
+
+def claims_text(claims) -> str:
+    """The claims in short, one line each."""
+    width = max(len(c["id"]) for c in claims)
+    lines = [f"{'SHOWN' if c['shown'] else 'NOT SHOWN':9s}  {c['id']:<{width}}  holds: {c['result']}; falsifier "
+             f"{'holds too' if c['falsifier_holds'] else 'fails'}: {c['falsifier_result']}" for c in claims]
+    shown = sum(c["shown"] for c in claims)
+    return "\n".join(lines) + f"\nclaims: {shown} of {len(claims)} shown (holds, and its falsifier fails)\n"

@@ -1,5 +1,6 @@
-"""The figures of ``triwheel report`` (PNG files): Fig. 5-7 as reconstructed, internals, ablations,
-Monte-Carlo bands, robustness limits. Each function writes one file and returns its path."""
+"""The Section V figures of ``triwheel report`` (PNG files): Fig. 5-7 as reconstructed, the controller's
+internals, the robustness limits. Each function writes one file and returns its path; the studies'
+figures are in ``plots``."""
 
 from pathlib import Path
 
@@ -11,7 +12,7 @@ import numpy as np  # noqa: E402
 
 from ...components.fuzzy import FuzzyEngine  # noqa: E402
 from ...components.robot import RobotParameters  # noqa: E402
-from ..section_v.figures import ERROR_LABELS, save  # noqa: E402
+from ..section_v.figures import ERROR_LABELS, decades, save  # noqa: E402
 from ..section_v.metrics import fresh  # noqa: E402
 from ..section_v.scenario import COMPENSATOR, CONTROLLER, ROLES  # noqa: E402
 from .analysis import errors_of  # noqa: E402
@@ -108,6 +109,8 @@ def trajectory(clean, noisy, noisy_title, waypoints, path):
 def errors(clean, noisy, noisy_title, path):
     """Fig. 7: signed errors (eq. 35), clean and noisy overlaid."""
     ec, en = errors_of(clean), errors_of(noisy)
+    if ec is None:
+        raise ValueError("Fig. 7: the clean run recorded no tracking errors")
     fig, axes = plt.subplots(4, 1, figsize=(7.5, 8.5), sharex=True)
     rows = (("x", 1.0), ("y", 1.0), ("theta", 180 / np.pi), ("phi", 180 / np.pi))
     for ax, (key, scale) in zip(axes, rows, strict=True):
@@ -126,6 +129,8 @@ def errors(clean, noisy, noisy_title, path):
 def log_errors(clean, noisy, noisy_title, path):
     """|error| of position, heading and steering on log scales: 'asymptotically to zero' is visible."""
     ec, en = errors_of(clean), errors_of(noisy)
+    if ec is None:
+        raise ValueError("Fig. 7: the clean run recorded no tracking errors")
     fig, axes = plt.subplots(3, 1, figsize=(7.5, 7.0), sharex=True)
     rows = (("position", 1.0, "|position error| [m]"), ("theta", 180 / np.pi, "|theta_d - theta| [deg]"),
             ("phi", 180 / np.pi, "|phi_d - phi| [deg]"))
@@ -135,6 +140,7 @@ def log_errors(clean, noisy, noisy_title, path):
                         label=noisy_title)
         ax.semilogy(ec["time"], np.maximum(np.abs(ec[key]) * scale, 1e-9), lw=1.4, color="tab:blue", label="no noise")
         ax.set_ylabel(label)
+        decades(ax)
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=8)
     axes[-1].set_xlabel("time [s]")
@@ -168,63 +174,6 @@ def internals(clean, path, title):
     return _save(fig, path)
 
 
-def ablations(table, series, plan, path):
-    """Second-half RMS per variant (clean and noisy median) and the clean runs' position error."""
-    names = list(table)
-    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(9.0, 8.0))
-    x = np.arange(len(names))
-    clean = [(table[n]["clean"] or {}).get("position_error_rms_second_half_m") for n in names]
-    noisy = [table[n]["noisy_median_rms_m"] for n in names]
-    bars = ((-0.2, clean, "no noise", "tab:blue"), (0.2, noisy, "noise (median)", "tab:orange"))
-    for off, vals, label, color in bars:
-        h = [v if v is not None else np.nan for v in vals]
-        ax.bar(x + off, h, 0.4, label=label, color=color)
-        for xi, v in zip(x + off, vals, strict=True):
-            if v is None:
-                ax.text(xi, 0.03, "failed", rotation=90, ha="center", va="bottom", fontsize=8, color="tab:red",
-                        transform=ax.get_xaxis_transform())
-    ax.set_yscale("log")
-    ax.set_xticks(x, [n.replace("_", "\n") for n in names], fontsize=8)
-    ax.set_ylabel("position RMS, 2nd half [m]")
-    ax.legend(fontsize=8)
-    ax.grid(True, axis="y", which="both", alpha=0.3)
-    ax.set_title("Ablations: second-half position RMS", fontsize=10)
-    for r in plan:
-        if r.group == "ablation" and not r.labels["noise"]:
-            err = errors_of(series.get(r.key))
-            if err is not None:
-                ax2.semilogy(err["time"], np.maximum(err["position"], 1e-6), lw=1.1, label=r.labels["variant"])
-    ax2.set_xlabel("time [s]")
-    ax2.set_ylabel("|position error| [m], no noise")
-    ax2.grid(True, which="both", alpha=0.3)
-    ax2.legend(fontsize=7, ncol=2)
-    return _save(fig, path)
-
-
-def montecarlo(mc, path):
-    """Percentile bands of the position error over time, and the RMS against the mass factor."""
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11.0, 4.5))
-    b = mc.get("bands")
-    if b:
-        t = np.array(b["time"])
-        ax.fill_between(t, b["p5"], b["p95"], color="tab:blue", alpha=0.25, label="5-95 %")
-        ax.semilogy(t, b["p50"], color="tab:blue", lw=1.5, label="median")
-        ax.set_yscale("log")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("position error [m]")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title(f"Monte-Carlo: {b['runs'] if b else 0} runs, noise 10 cm / 5 deg, masses x U(0.7, 1.3)", fontsize=9)
-    rms = mc.get("per_run_rms_m") or []
-    ax2.plot([m for m, r in rms], [r for m, r in rms], "o", ms=4)
-    ax2.set_xlabel("plant mass factor")
-    ax2.set_ylabel("position RMS, 2nd half [m]")
-    ax2.grid(True, alpha=0.3)
-    ax2.set_title(f"RMS against the mass factor (r = {mc.get('rms_mass_correlation') or float('nan'):.2f})",
-                  fontsize=9)
-    return _save(fig, path)
-
-
 def stability(st, path):
     """The stability grid (mass factor x K_s2) and the single-loop estimate of its boundary."""
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
@@ -237,34 +186,27 @@ def stability(st, path):
     ax.plot([], [], "o", color="tab:green", label="stable (tracks)")
     ax.plot([], [], "x", color="tab:red", label="unstable (fails or off the path)")
     ax.set_xlabel("plant mass factor")
-    ax.set_ylabel("K_s2 [1/s]")
+    ax.set_ylabel("steering gain K_s2 [N.m.s]")
     ax.set_yscale("log")
+    ax.set_yticks(st["K_s2"], [f"{k:g}" for k in st["K_s2"]])
+    ax.minorticks_off()
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title("Stability: controller at 100 Hz, no noise", fontsize=10)
     return _save(fig, path)
 
 
-def radius(rows, series, plan, path):
-    """Steady error against the wheel-radius mismatch, and the error over time."""
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11.0, 4.3))
+def radius(rows, path):
+    """Final error and second-half RMS against the wheel-radius mismatch (no noise)."""
+    fig, ax = plt.subplots(figsize=(6.5, 4.3))
     pct = [r["mismatch_percent"] for r in rows]
-    ax.plot(pct, [r["position_error_final_m"] or np.nan for r in rows], "o-", label="final")
-    ax.plot(pct, [r["position_error_rms_second_half_m"] or np.nan for r in rows], "s--", label="RMS, 2nd half")
+    ax.semilogy(pct, [r["position_error_final_m"] or np.nan for r in rows], "o-", label="final")
+    ax.semilogy(pct, [r["position_error_rms_second_half_m"] or np.nan for r in rows], "s--", label="RMS, 2nd half")
+    decades(ax)
     ax.set_xlabel("plant wheel radius - nominal [%]")
     ax.set_ylabel("position error [m]")
-    ax.grid(True, alpha=0.3)
+    ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title("Wheel-radius mismatch (no noise)", fontsize=10)
-    for r in plan:
-        key = r.key if r.group == "radius" else None
-        if key:
-            err = errors_of(series.get(key))
-            if err is not None:
-                ax2.semilogy(err["time"], np.maximum(err["position"], 1e-6), lw=1.1,
-                             label=f"{100 * (r.labels['radius_factor'] - 1):+.0f} %")
-    ax2.set_xlabel("time [s]")
-    ax2.set_ylabel("|position error| [m]")
-    ax2.grid(True, which="both", alpha=0.3)
-    ax2.legend(fontsize=8)
+    ax.set_title(f"Wheel-radius mismatch: the controller and the compensator keep a = {RobotParameters().a:g} m "
+                 "(no noise)", fontsize=9)
     return _save(fig, path)

@@ -6,6 +6,11 @@
   ZE row, and every line-of-sight set is 1 over the whole range: with AND = min the rows' own
   memberships would otherwise still clip the rule strengths (at 30 deg ZE and PS are both 0.5),
   so the angle would still act a little. So the line-of-sight angle has no effect, exactly.
+  As the compensator's ``omega_rule_file`` (Delta v from the rule file in use) it removes the
+  line of sight from Delta omega only;
+- ``no_heading_error``: every heading-error block is the Z block and every heading-error set
+  is 1 over the whole range: the line of sight (and the distance) alone, as in the paper's
+  "if only the line-of-sight angle is included".
 
 The membership functions and the inference settings are kept as they are.
 """
@@ -19,11 +24,13 @@ import numpy as np
 
 from ...components.fuzzy import DEFAULT_RULE_FILE, FuzzyEngine, load_rule_base
 
-#: Name of the line-of-sight input in the rule file.
-LOS_INPUT = "los"
+#: Names of the line-of-sight and heading-error inputs in the rule file.
+LOS_INPUT, HEADING_INPUT = "los", "theta_e"
+#: Heading-error label whose block is "no heading error".
+HEADING_ZERO_LABEL = "Z"
 #: Label whose consequents mean "no compensation" (and the line-of-sight label "straight ahead").
 ZERO_LABEL = "ZE"
-RULE_VARIANTS = ("no_compensator", "no_line_of_sight")
+RULE_VARIANTS = ("no_compensator", "no_line_of_sight", "no_heading_error")
 
 
 def rule_text(path=None) -> str:
@@ -54,6 +61,21 @@ def _no_los_rules(rules):
     return out
 
 
+def _no_heading_rules(rules: dict) -> dict:
+    if rules.get("block") != HEADING_INPUT:
+        raise ValueError(f"rules.block = {rules.get('block')!r}: the no-heading-error ablation expects the blocks "
+                         f"to be the {HEADING_INPUT!r} input")
+    if not isinstance(rules.get(HEADING_ZERO_LABEL), dict):
+        raise ValueError(f"rules.{HEADING_ZERO_LABEL}: no block to copy")
+    return {k: ({r: list(c) for r, c in rules[HEADING_ZERO_LABEL].items()} if isinstance(v, dict) else v)
+            for k, v in rules.items()}
+
+
+def _flat_sets(var: dict) -> None:
+    lo, hi = var["range"]
+    var["sets"] = {label: [lo, lo, hi, hi] for label in var["sets"]}
+
+
 def variant_text(name: str, base_text: str) -> str:
     """The rule file ``name`` (one of :data:`RULE_VARIANTS`) derived from ``base_text``."""
     doc = tomllib.loads(base_text)
@@ -61,9 +83,10 @@ def variant_text(name: str, base_text: str) -> str:
         doc["rules"] = _zero_rules(doc["rules"], doc["rules"]["outputs"])
     elif name == "no_line_of_sight":
         doc["rules"] = _no_los_rules(doc["rules"])
-        los = doc["inputs"][LOS_INPUT]
-        lo, hi = los["range"]
-        los["sets"] = {label: [lo, lo, hi, hi] for label in los["sets"]}
+        _flat_sets(doc["inputs"][LOS_INPUT])
+    elif name == "no_heading_error":
+        doc["rules"] = _no_heading_rules(doc["rules"])
+        _flat_sets(doc["inputs"][HEADING_INPUT])
     else:
         raise ValueError(f"unknown rule variant {name!r} (known: {', '.join(RULE_VARIANTS)})")
     head = f"# triwheel report: the '{name}' ablation of the rule file in use (membership functions unchanged).\n\n"

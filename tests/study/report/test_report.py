@@ -1,13 +1,13 @@
-"""``triwheel report`` on a tiny setting, its claims, its checks and its ablation rule files.
+"""``triwheel report``: its per-run metrics, its in-process task, its rule files, the checks' falsifiers,
+and (slow) the whole command on a tiny setting.
 
-The end-to-end test runs a reduced plan through the FMUs on a 2-worker LocalCluster (2 s runs,
-one noisy seed per ablation variant, 2 Monte-Carlo runs, 2 stability cells, 1 radius run:
-21 runs, about a minute): marked slow. Its numbers mean nothing for the paper (2 s of 45);
-the test checks that every part is there and computed from the runs.
+The end-to-end test runs the plan with 6 held-out seeds and 2 s runs through a 2-worker
+LocalCluster (about 400 runs, a minute): marked slow. Its numbers mean nothing for the paper
+(2 s of 45); it checks that every part is there, computed from the runs, and that the FMUs and
+the in-process runs agree bit for bit.
 """
 
 import base64
-import copy
 import json
 import re
 
@@ -18,31 +18,100 @@ from triwheel.components import dynamics
 from triwheel.components.fuzzy import FuzzyEngine, load_rule_base
 from triwheel.study.cli.main import main
 from triwheel.study.report import checks as report_checks
-from triwheel.study.report import make as report
-from triwheel.study.report import plan as report_plan
-from triwheel.study.report.claims import NOISY_MEDIAN_M, NOISY_P95_M, evaluate
+from triwheel.study.report.analysis import run_metrics
 from triwheel.study.report.html import SECTIONS
+from triwheel.study.report.plan import PlannedRun
 from triwheel.study.report.rules import dumps, max_compensation, rule_text, write_variants
-from triwheel.study.section_v.figures import noise_text
-from triwheel.study.section_v.metrics import tracking_errors
-from triwheel.study.section_v.scenario import ROLES
+from triwheel.study.report.runs import execute_in_process, make_task
+from triwheel.study.section_v.run import run_system
+from triwheel.study.section_v.scenario import ROLES, section_v_system
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
+def _series(x, y, xd, yd, theta=None, theta_d=None):
+    n = len(x)
+    t = np.arange(n) * 0.1
+    zero = np.zeros(n)
+    return {"time": t, ROLES["x"]: np.asarray(x, float), ROLES["y"]: np.asarray(y, float),
+            ROLES["theta"]: zero if theta is None else theta, ROLES["phi"]: zero,
+            ROLES["x_d"]: np.asarray(xd, float), ROLES["y_d"]: np.asarray(yd, float),
+            ROLES["theta_d"]: zero if theta_d is None else theta_d, ROLES["phi_d"]: zero, ROLES["t_sample"]: t}
+
+
+def test_error_drift_tells_a_shifted_path_from_a_scaled_one():
+    s = np.linspace(0.0, 2 * np.pi, 451)
+    xd, yd = 10 * np.cos(s), 10 * np.sin(s)                    # a circle of 10 m
+    summary = {"status": "ok", "position_error_rms_second_half_m": 1.0}
+    shifted = run_metrics(summary, _series(xd + 3.0, yd - 4.0, xd, yd), 0.0, 45.0)
+    scaled = run_metrics(summary, _series(1.5 * xd, 1.5 * yd, xd, yd), 0.0, 45.0)
+    assert shifted["error_drift"] < 1e-12 and shifted["error_mean_second_half_m"] == pytest.approx(5.0)
+    assert scaled["error_drift"] == pytest.approx(0.5, rel=1e-9)      # |1 - s| for a copy scaled by s
+    # a heading that swings +-10 deg about the path: standard deviation 10 / sqrt(2)
+    theta = np.radians(10.0) * np.sin(np.linspace(0, 40 * np.pi, 451))
+    swing = run_metrics(summary, _series(xd, yd, xd, yd, theta=theta), 0.0, 45.0)
+    assert swing["heading_error_std_second_half_deg"] == pytest.approx(10 / np.sqrt(2), rel=0.02)
+
+
+def test_in_process_task_equals_a_plain_run_and_reads_its_rule_files(tmp_path):
+    run = PlannedRun("x", "ablation", {"KinematicCompensator.noise": True, "KinematicCompensator.seed": 200_000},
+                     rules={"omega_rule_file": "no_line_of_sight"}, series=True, labels={"seed": 200_000})
+    texts = {"no_line_of_sight": (write_variants(tmp_path, rule_text())["no_line_of_sight"]).read_text()}
+    out = execute_in_process(make_task(0, run, 2.0), texts)
+    system = section_v_system().with_parameters({"KinematicCompensator": {
+        "noise": True, "seed": 200_000, "omega_rule_file": str(tmp_path / "rules_no_line_of_sight.toml")}})
+    plain = run_system(system, None, t_end=2.0, in_process=True, record_interval=0.1, keep_results=True,
+                       figures=False)
+    assert out["metrics"]["position_error_rms_second_half_m"] == plain.summary["position_error_rms_second_half_m"]
+    assert np.array_equal(out["series"][ROLES["x"]], plain.results[ROLES["x"]])
+    # the rule file acted: without it the run differs
+    base = run_system(section_v_system().with_parameters({"KinematicCompensator": {"noise": True, "seed": 200_000}}),
+                      None, t_end=2.0, in_process=True, record_interval=0.1, figures=False)
+    assert base.summary["position_error_rms_second_half_m"] != plain.summary["position_error_rms_second_half_m"]
+
+
+def test_checks_pass_on_the_model_and_fail_on_their_falsifiers(monkeypatch):
+    assert report_checks.lemma1()["passed"] and report_checks.lemma2()["passed"]
+    assert report_checks.lyapunov(n=50)["passed"]
+    assert not report_checks.lemma2(mutant=True)["passed"]
+    assert not report_checks.lyapunov(n=50, gamma_direct=True)["passed"]
+    assert not report_checks.lemma1(Theta=(2.3, 1.6, 0.7, -0.001))["passed"]       # Theta_4 < 0: indefinite
+    real_acc = dynamics.acceleration
+    # a plant 10 % heavier in its acceleration than in its M: V_dot no longer equals -s'K_s s
+    monkeypatch.setattr(dynamics, "acceleration", lambda phi, u1, u2, t1, t2, th, eta:
+                        real_acc(phi, u1, u2, t1, t2, tuple(1.1 * v for v in th), eta))
+    assert not report_checks.lyapunov(n=50)["passed"]
+
+
+def test_ablation_rule_files(tmp_path):
+    import tomllib
+    text = rule_text()
+    assert tomllib.loads(dumps(tomllib.loads(text))) == tomllib.loads(text)     # the writer round-trips
+    paths = write_variants(tmp_path, text)
+    assert max_compensation(paths["no_compensator"]) == 0.0                      # Delta u = 0 exactly
+    rng = np.random.default_rng(7)
+    no_los, no_heading = (FuzzyEngine(load_rule_base(paths[n])) for n in ("no_line_of_sight", "no_heading_error"))
+    for _ in range(50):                  # the removed input has no effect: the same bits for any value of it
+        th1, th2, a1, a2 = rng.uniform(-np.pi, np.pi, 4)
+        d = rng.uniform(0, 30)
+        assert no_los.infer(th1, a1, d) == no_los.infer(th1, a2, d)
+        assert no_heading.infer(th1, a1, d) == no_heading.infer(th2, a1, d)
+    # ... while the rule file in use depends on both
+    full = FuzzyEngine(load_rule_base())
+    assert full.infer(0.0, 1.5, 5.0) != full.infer(0.0, -1.5, 5.0)
+    assert full.infer(0.5, 0.2, 5.0) != full.infer(-0.5, 0.2, 5.0)
+
+
+def test_bad_seeds_is_a_usage_error(tmp_path, capsys):
+    assert main(["report", "--seeds", "5", "--out", str(tmp_path)]) == 2
+    assert "--seeds 5: must be a whole number from 6" in capsys.readouterr().err
+
+
 @pytest.fixture(scope="module")
 def small_report(tmp_path_factory, fmu_dir):
-    mp = pytest.MonkeyPatch()
-    mp.setattr(report_plan, "ABLATION_SEEDS", 1)
-    mp.setattr(report_plan, "STABILITY_MASS_FACTORS", (0.5, 1.0))
-    mp.setattr(report_plan, "STABILITY_K_S2", (10.0,))
-    mp.setattr(report_plan, "RADIUS_FACTORS", (1.1,))
     out = tmp_path_factory.mktemp("report")
-    try:
-        assert main(["report", "--out", str(out), "--seeds", "2", "--t-end", "2", "--workers", "2",
-                     "--fmu-dir", str(fmu_dir), "--no-progress"]) == 0
-    finally:
-        mp.undo()
+    assert main(["report", "--out", str(out), "--seeds", "6", "--t-end", "2", "--workers", "2",
+                 "--fmu-dir", str(fmu_dir), "--no-progress"]) == 0
     return out
 
 
@@ -54,118 +123,32 @@ def test_report_writes_every_section_with_embedded_figures(small_report):
         assert f'<section id="{sid}">' in page, sid
     numbers = json.loads((small_report / "report.json").read_text())
     images = re.findall(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
-    assert len(images) == len(numbers["figures"]) == 10       # Fig. 5 (2), 6, 7 (2), internals, 4 more
+    assert len(images) == len(numbers["figures"]) >= 17
     assert all(base64.b64decode(i)[:8] == PNG for i in images)
     assert "src=\"http" not in page and "href=" not in page  # self-contained: nothing to fetch
-    for rel in numbers["figures"].values():
-        assert (small_report / rel).read_bytes()[:8] == PNG
-    for name in ("rules_no_compensator.toml", "rules_no_line_of_sight.toml"):
-        load_rule_base(small_report / name)                  # the ablation rule files are there and load
+    for name in ("rules_no_compensator.toml", "rules_no_line_of_sight.toml", "rules_no_heading_error.toml"):
+        load_rule_base(small_report / name)
+    assert len(json.loads((small_report / "runs.json").read_text())) == numbers["settings"]["runs"]
 
 
 @pytest.mark.fmu
 @pytest.mark.slow
-def test_report_json_holds_computed_numbers_and_claims(small_report):
+def test_report_json_holds_the_schema_and_the_fmus_agree_with_the_oracle(small_report):
     numbers = json.loads((small_report / "report.json").read_text())
-    plan = report_plan.make_plan(2)                          # the unpatched plan has more runs
-    assert numbers["settings"]["runs"] == 8 * 2 + 2 + 2 + 1   # 8 variants x (clean + 1 seed), MC, grid, radius
-    assert len(numbers["runs"]) == numbers["settings"]["runs"] < len(plan)
-    # every noisy run of the report uses an evaluation seed (the tuning seeds are 1-100)
-    assert min(numbers["montecarlo"]["seeds"] + numbers["settings"]["ablation_seeds"]) > 10_000
-    ids = [c["id"] for c in numbers["claims"]]
-    assert {"errors_to_zero", "noise", "multirate", "line_of_sight", "no_compensator", "theta_hat",
-            "lemma1", "lemma2", "lyapunov"} <= set(ids)
-    assert all(isinstance(c["passed"], bool) and c["shown"] and c["threshold"] for c in numbers["claims"])
-    # the baseline ran at the paper's rates: 2 s = 20, 200, 2000 steps
-    assert numbers["runs"]["ablation/baseline/clean"]["steps"] == {"KinematicCompensator": 20,
-                                                                   "DynamicController": 200, "Plant": 2000}
-    # 2 s of 45: still 9 m or more from the path, so the convergence claim must fail here
+    h = numbers["heldout"]
+    assert {"n", "median_cm", "p95_cm", "worst_cm", "median_ci95_cm"} <= set(h) and h["n"] == 6
+    assert h["first_seed"] == 200_000 and h["median_ci95_cm"][0] <= h["median_cm"] <= h["median_ci95_cm"][1]
+    for c in numbers["claims"]:
+        assert {"id", "source", "quote", "test", "holds", "falsifier", "falsifier_holds"} <= set(c)
+        assert c["source"] in ("paper", "check") and isinstance(c["holds"], bool)
+    assert set(numbers["baselines"]) == {"proportional", "kanayama"}
+    assert all(b["paired_rms"]["n"] == 6 for b in numbers["baselines"].values())
     claims = {c["id"]: c for c in numbers["claims"]}
-    assert numbers["runs"]["ablation/baseline/clean"]["position_error_final_m"] > 5.0
-    assert not claims["errors_to_zero"]["passed"]
-    assert claims["lemma1"]["passed"] and claims["lemma2"]["passed"] and claims["lyapunov"]["passed"]
-    assert numbers["checks"]["no_compensator_zero"] == 0.0     # Delta u = 0 exactly
-    # the Monte-Carlo bands come from the runs' series: 2 s at the 10 Hz samples = 21 points
-    bands = numbers["montecarlo"]["bands"]
-    assert bands["runs"] == 2 and len(bands["time"]) == 21
-    assert all(lo <= mid <= hi for lo, mid, hi in zip(bands["p5"], bands["p50"], bands["p95"], strict=True))
+    # bit for bit through the FMUs and in process; a 1e-9 change of a plant mass is seen
+    assert claims["fmu_equals_in_process"]["holds"] and not claims["fmu_equals_in_process"]["falsifier_holds"]
+    # 2 s of 45: still metres from the path, so the convergence claim must fail here
+    assert not claims["errors_to_zero"]["holds"]
+    assert claims["lemma1"]["shown"] and claims["lemma2"]["shown"] and claims["lyapunov"]["shown"]
     # the 0.5 x mass cell with K_s2 = 10 diverges (I_m = 0.045 < T K_s2 / 2 = 0.05), 1.0 x runs to the end
-    cells = {c["mass_factor"]: c for c in numbers["stability"]["cells"]}
-    assert not cells[0.5]["stable"] and cells[0.5]["status"] == "failed" and cells[1.0]["status"] == "ok"
-
-
-@pytest.mark.fmu
-@pytest.mark.slow
-def test_claims_follow_their_inputs(small_report):
-    numbers = json.loads((small_report / "report.json").read_text())
-    good = copy.deepcopy(numbers)
-    good["montecarlo"].update(failed=0, rms_m={"median": 0.5 * NOISY_MEDIAN_M, "p95": 0.5 * NOISY_P95_M, "max": 0.1})
-    bad = copy.deepcopy(good)
-    bad["montecarlo"]["rms_m"]["p95"] = 2 * NOISY_P95_M                # one number past its threshold
-    by_id = lambda n: {c["id"]: c["passed"] for c in evaluate(n)}      # noqa: E731
-    assert by_id(good)["noise"] and not by_id(bad)["noise"]
-    # the same flip for the line-of-sight claim: without LOS 3 x worse passes, equal fails
-    ab = good["ablation"]
-    ab["baseline"]["clean"]["position_error_rms_second_half_m"], ab["baseline"]["noisy_median_rms_m"] = 0.02, 0.08
-    ab["no_line_of_sight"]["clean"].update(status="ok", position_error_rms_second_half_m=0.06)
-    ab["no_line_of_sight"]["noisy_median_rms_m"] = 0.24
-    assert by_id(good)["line_of_sight"]
-    ab["no_line_of_sight"]["clean"]["position_error_rms_second_half_m"] = 0.02
-    assert not by_id(good)["line_of_sight"]
-
-
-def test_lemma_and_lyapunov_checks_fail_on_a_broken_model(monkeypatch):
-    assert report_checks.lemma1()["passed"] and report_checks.lemma2()["passed"]
-    assert report_checks.lyapunov(n=50)["passed"]
-    real_m, real_acc = dynamics.mass_matrix, dynamics.acceleration
-    # M with a negative entry: not positive definite (Lemma 1) and Mdot - 2C no longer skew (Lemma 2)
-    monkeypatch.setattr(dynamics, "mass_matrix",
-                        lambda phi, th, eta: tuple(tuple(-v for v in row) for row in real_m(phi, th, eta)))
-    assert not report_checks.lemma1()["passed"] and not report_checks.lemma2()["passed"]
-    monkeypatch.setattr(dynamics, "mass_matrix", real_m)
-    # a plant 10 % heavier in its acceleration than in its M: V_dot no longer equals -s'K_s s
-    monkeypatch.setattr(dynamics, "acceleration", lambda phi, u1, u2, t1, t2, th, eta:
-                        real_acc(phi, u1, u2, t1, t2, tuple(1.1 * v for v in th), eta))
-    assert not report_checks.lyapunov(n=50)["passed"]
-
-
-def test_ablation_rule_files(tmp_path):
-    text = rule_text()
-    import tomllib
-    assert tomllib.loads(dumps(tomllib.loads(text))) == tomllib.loads(text)     # the writer round-trips
-    paths = write_variants(tmp_path, text)
-    assert max_compensation(paths["no_compensator"]) == 0.0                      # Delta u = 0 exactly
-    engine = FuzzyEngine(load_rule_base(paths["no_line_of_sight"]))
-    rng = np.random.default_rng(7)
-    for _ in range(50):                 # the line-of-sight angle has no effect: same bits for any angle
-        th, d = rng.uniform(-np.pi, np.pi), rng.uniform(0, 30)
-        a1, a2 = rng.uniform(-np.pi, np.pi, 2)
-        assert engine.infer(th, a1, d) == engine.infer(th, a2, d)
-    # ... while the rule file in use does depend on it
-    full = FuzzyEngine(load_rule_base())
-    assert full.infer(0.0, 1.5, 5.0) != full.infer(0.0, -1.5, 5.0)
-
-
-def test_plan_uses_evaluation_seeds_and_nested_mass_draws():
-    small, large = report_plan.make_plan(5), report_plan.make_plan(50)
-    seeds = [r.settings.get("KinematicCompensator.seed") for r in large]
-    assert min(s for s in seeds if s is not None) == report_plan.FIRST_EVALUATION_SEED > 100
-    mc = lambda plan: [r.labels["mass_factor"] for r in plan if r.group == "montecarlo"]   # noqa: E731
-    assert mc(large)[:5] == mc(small)                       # --seeds N: the first N of any larger N
-    assert all(0.7 <= m <= 1.3 for m in mc(large))
-    with pytest.raises(ValueError):
-        report_plan.make_plan(0)
-
-
-def test_run_figures_follow_eq35_and_name_the_noise(section_v_clean):
-    table = np.genfromtxt(section_v_clean.out_dir / "results.csv", delimiter=",", names=True, deletechars="")
-    err = tracking_errors({n: table[n] for n in table.dtype.names}, ROLES)
-    assert err["x"][0] == -10.0         # x_rd(0) - x_r(0) = 0 - 10 m: desired minus actual, eq. (35)
-    assert noise_text({"noise": False}) == "no noise"
-    assert noise_text({"noise": True, "sigma_position": 0.1, "sigma_heading": np.radians(5.0), "seed": 10003}) \
-        == "noise 10 cm / 5 deg, seed 10003"
-
-
-def test_bad_seeds_is_a_usage_error(tmp_path):
-    assert main(["report", "--seeds", "0", "--out", str(tmp_path)]) == 2
-    assert report.claims_text([{"id": "x", "passed": False, "shown": "1 cm"}]).startswith("FAIL  x  1 cm")
+    cells = {(c["mass_factor"], c["K_s2"]): c for c in numbers["stability"]["cells"]}
+    assert cells[(0.5, 10.0)]["status"] == "failed" and cells[(1.0, 10.0)]["status"] == "ok"
