@@ -48,10 +48,10 @@ def _ci(d) -> str:
 
 
 def _lower(cmp, first) -> str:
-    """'k of n (p = ...)' for a paired comparison: how often ``first`` is lower."""
+    """'k of n seeds (p = ...)' for a paired comparison: how often ``first`` is lower."""
     if not cmp:
         return "n/a"
-    return f"{cmp[f'{first}_lower']} of {cmp['n']} (p = {_p(cmp['p_value'])})"
+    return f"{cmp[f'{first}_lower']} of {cmp['n']} seeds (p = {_p(cmp['p_value'])})"
 
 
 # -- the honesty notes ----------------------------------------------------------------------------
@@ -87,11 +87,11 @@ def notes(numbers: dict) -> list[dict[str, Any]]:
     out.append({
         "id": "adaptation_at_paper_gains", "title": "What the adaptation does at the paper's gains",
         "text": "Over the noisy runs of every plant condition, at the paper's K_s the adaptive error is lower than "
-                f"the frozen estimate's on {_lower(paper, 'adaptive')} seeds, by a median of "
+                f"the frozen estimate's on {_lower(paper, 'adaptive')}, by a median of "
                 f"{cm(-(paper.get('median_difference') or 0.0))}; without noise by {_range(clean_gain)}. "
                 f"Significant, and small beside the error itself: there the sliding term does most of the work. "
                 f"With K_s1 = {number(report_plan.REDUCED_K_S1)} N.m.s the adaptive error is lower on "
-                f"{_lower(reduced, 'adaptive')} seeds, by a median of "
+                f"{_lower(reduced, 'adaptive')}, by a median of "
                 f"{cm(-(reduced.get('median_difference') or 0.0))}: "
                 "the adaptation matters once the sliding term is weak."})
     lines = [f"{law} lower on {b['wins']} of {b['paired_rms']['n']} held-out seeds (p = {_p(b['p_value'])}; median "
@@ -208,9 +208,16 @@ def sections(numbers: dict) -> list[Section]:
          + "."),
     ]
     if timing:
+        load = timing.get("load_average")
         brief.append(("p", f"{s['runs']} runs ({_engines(s)}) in {_s(timing.get('wall_time_s'))} wall time on "
                            f"{timing.get('workers')} Dask workers, {_s(timing.get('cpu_time_s'))} of CPU in all "
-                           "processes."))
+                           "processes" + ("" if not load else
+                                          f"; the machine's {load['cores']} cores had a one-minute load average of "
+                                          f"{number(load['start'], 2)} at the start and {number(load['end'], 2)} at "
+                                          "the end (above the report's own workers: the machine was shared)"
+                                          if max(load["start"], load["end"]) > load["cores"] else
+                                          f"; one-minute load average {number(load['start'], 2)} at the start, "
+                                          f"{number(load['end'], 2)} at the end, on {load['cores']} cores") + "."))
     out.append({"id": "summary", "title": "The report in brief", "blocks": brief})
     out.append({"id": "claims", "title": f"Claims: {len(shown)} of {len(claims)} shown", "blocks": [
         ("p", "Each row: the claim (a sentence of the paper, or a check of the code), the test with its threshold "
@@ -260,8 +267,10 @@ def sections(numbers: dict) -> list[Section]:
               "full rule file (the compensator's omega_rule_file). line of sight only: every heading-error block is "
               "the Z block and every heading-error set is 1 (theta_e has no effect). no line of sight at all: the "
               "first rule file for both outputs. compensator off: every consequent ZE, Delta u = 0 (checked: the "
-              "file's largest output is 0); the measurement is then never used, so it runs clean only. Noisy "
-              "columns: the first held-out seeds, paired with the paper's controller on the same seeds."),
+              f"file's largest normalised output over a grid of its inputs is "
+              f"{number(numbers['checks']['no_compensator_zero'])}); the measurement is then never used, so it runs "
+              "clean only. Noisy columns: the first held-out seeds, paired with the paper's controller on the same "
+              "seeds."),
         ("table", VARIANT_HEADER + ["clean: heading swing (std)", "clean: error drift"], ab_rows, None),
         ("figure", "ablation_parallel", "The line of sight removed from Delta omega only: the parallel path"),
         ("figure", "ablation_zigzag", "The line of sight only: the zig-zag"),

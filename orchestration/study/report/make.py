@@ -10,6 +10,7 @@ metrics), ``figures/*.png`` and the rule files the ablations used.
 """
 
 import math
+import os
 import resource
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -148,7 +149,7 @@ def without_runs(rb, out_dir) -> tuple:
 def make_report(out_dir, *, seeds=report_plan.DEFAULT_SEEDS, scheduler=None, workers=None, t_end=None,
                 fmu_dir=None, progress=True, verbose=False, overwrite=False) -> dict[str, Any]:
     """Run everything and write the report into ``out_dir``; returns the numbers."""
-    t0, tree0 = time.perf_counter(), _tree_cpu()
+    t0, tree0, load0 = time.perf_counter(), _tree_cpu(), _load()
     check_seeds(seeds)
     check_worker_options(workers, WORKER_TIMEOUT_S)
     system = section_v_system()
@@ -184,7 +185,8 @@ def make_report(out_dir, *, seeds=report_plan.DEFAULT_SEEDS, scheduler=None, wor
         numbers["timing"] = {"wall_time_s": time.perf_counter() - t0, "runs_wall_time_s": cluster["wall_time_s"],
                              "workers": cluster["workers"],
                              "runs_cpu_time_s": sum(m.get("cpu_time_s") or 0.0 for m in metrics.values()),
-                             "cpu_time_s": _tree_cpu() - tree0}
+                             "cpu_time_s": _tree_cpu() - tree0,
+                             "load_average": {"start": load0, "end": _load(), "cores": os.cpu_count()}}
         numbers["figures"] = {k: str(Path(v).relative_to(out_dir)) for k, v in figs.items()}
         write_text(out_dir / "report.html", page(numbers, figs))
         write_json(out_dir / "report.json", numbers, indent=1)
@@ -259,7 +261,6 @@ def _seconds(t_end: float) -> float:
 def dry_run_text(seeds: int, t_end: float | None = None, workers: int | None = None) -> str:
     """The runs of a report by group and engine, and an estimate of their time measured on this machine now
     (two in-process runs, after one to warm up; the FMU runs are few and counted as in-process ones)."""
-    import os
     check_seeds(seeds)
     plan = report_plan.make_plan(seeds, candidates=[n for n in CANDIDATES if n != SHIPPED_CANDIDATE])
     stop = check_duration(section_v_system().stop_time, 0.0)
@@ -281,6 +282,11 @@ def check_seeds(seeds) -> None:
     if isinstance(seeds, bool) or not isinstance(seeds, int) or not 6 <= seeds <= report_plan.MAX_SEEDS:
         raise BadUsageError(f"--seeds {seeds!r}: must be a whole number from 6 (an interval of the median needs 6) "
                             f"to {report_plan.MAX_SEEDS}")
+
+
+def _load() -> float:
+    """The machine's 1-minute load average (what else ran while the report did)."""
+    return os.getloadavg()[0]
 
 
 def _tree_cpu() -> float:

@@ -21,7 +21,8 @@ def test_interval_of_the_median_is_the_order_statistics_one():
 
 
 def test_interval_covers_the_true_median_about_95_percent_of_the_time():
-    # 2000 samples of 30 from an exponential (median ln 2): coverage >= 95 %, within 1.5 % of its exact value
+    # 2000 samples of 30 from an exponential (median ln 2): the share covering it is within 1.5 % of the exact
+    # coverage (>= 95 %): a share of 2000 trials has a standard deviation of 0.44 %, so 1.5 % is 3.4 of them
     rng = np.random.default_rng(7)
     hits = sum(lo <= math.log(2) <= hi for lo, hi in (median_interval(rng.exponential(size=30)) for _ in range(2000)))
     exact = 1 - 2 * binom.cdf(int(binom.ppf(0.025, 30, 0.5)) - 1, 30, 0.5)
