@@ -74,9 +74,12 @@ def steering_time_constant(system) -> float:
     """I_m / K_s2 of the system [s]: the time constant of the steering loop the torque closes
     (I_m of the true plant, K_s2 of the controller)."""
     from ...components.configure import parameters
+    from ...components.controller import ControllerParameters
+    from ...components.plant import PlantParameters
     params = {c.kind: c.parameters for c in system.components}
     plant = parameters(PLANT, dict(params.get(PLANT, {})))
     controller = parameters(CONTROLLER, dict(params.get(CONTROLLER, {})))
+    assert isinstance(plant, PlantParameters) and isinstance(controller, ControllerParameters)
     return plant.robot.I_m / controller.K_s[1]
 
 
@@ -162,6 +165,7 @@ def compare(system, out_dir: Path, engines=ENGINES, t_end=None, log=print, libra
     the comparison into ``out_dir``, a folder the caller owns; each engine's folder in it is
     emptied before the engine runs, so no earlier run's files can stand for this one's.
     ``progress(engine)``: a progress display for that engine's run (default: none)."""
+    from ...components.compensator import KinematicCompensator
     from ...components.configure import BUILDERS
     from ...core.recorder import read_results
     from ...core.ssp import read_system
@@ -176,6 +180,7 @@ def compare(system, out_dir: Path, engines=ENGINES, t_end=None, log=print, libra
         raise BadUsageError(f"{system.origin}: compare scores against the compensator's reference path, "
                             f"and the system has no {COMPENSATOR}")
     compensator = BUILDERS[COMPENSATOR](dict(comp.parameters))
+    assert isinstance(compensator, KinematicCompensator)
     planner, sample_period = compensator.planner, compensator.params.sample_period
     library = library or fmu_library()
     bundle_dir = _emptied(out_dir / "bundle")

@@ -12,7 +12,8 @@ import numpy as np  # noqa: E402
 
 from ...components.fuzzy import FuzzyEngine  # noqa: E402
 from ...components.robot import RobotParameters  # noqa: E402
-from ..section_v.figures import ERROR_LABELS, decades, save  # noqa: E402
+from ..log_ticks import readable_log_axis  # noqa: E402
+from ..section_v.figures import ERROR_LABELS, save  # noqa: E402
 from ..section_v.metrics import fresh  # noqa: E402
 from ..section_v.scenario import COMPENSATOR, CONTROLLER, ROLES  # noqa: E402
 from .analysis import errors_of  # noqa: E402
@@ -140,7 +141,7 @@ def log_errors(clean, noisy, noisy_title, path):
                         label=noisy_title)
         ax.semilogy(ec["time"], np.maximum(np.abs(ec[key]) * scale, 1e-9), lw=1.4, color="tab:blue", label="no noise")
         ax.set_ylabel(label)
-        decades(ax)
+        readable_log_axis(ax)
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=8)
     axes[-1].set_xlabel("time [s]")
@@ -202,7 +203,7 @@ def radius(rows, path):
     pct = [r["mismatch_percent"] for r in rows]
     ax.semilogy(pct, [r["position_error_final_m"] or np.nan for r in rows], "o-", label="final")
     ax.semilogy(pct, [r["position_error_rms_second_half_m"] or np.nan for r in rows], "s--", label="RMS, 2nd half")
-    decades(ax)
+    readable_log_axis(ax)
     ax.set_xlabel("plant wheel radius - nominal [%]")
     ax.set_ylabel("position error [m]")
     ax.grid(True, which="both", alpha=0.3)

@@ -9,9 +9,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.ticker import FuncFormatter  # noqa: E402
 
-from ..section_v.figures import decades, save  # noqa: E402
+from ..log_ticks import readable_log_axis  # noqa: E402
+from ..section_v.figures import save  # noqa: E402
 from ..section_v.metrics import fresh  # noqa: E402
 from ..section_v.scenario import ROLES  # noqa: E402
 from . import plan as report_plan  # noqa: E402
@@ -26,13 +26,12 @@ def _finite(values):
 
 
 def whole_decades(ax) -> None:
-    """A log y-axis from the decade below its data to the decade above, ticked at each decade and
-    labelled as plain numbers (0.1, 1, 10), so that every log panel shows at least two labelled ticks."""
+    """A log y-axis from the decade below its data to the decade above, its ticks labelled as plain
+    numbers (``log_ticks``): every log panel shows at least two labelled decades."""
     lo, hi = ax.dataLim.y0, ax.dataLim.y1
     if lo > 0 and math.isfinite(lo) and math.isfinite(hi):
         ax.set_ylim(10.0 ** math.floor(math.log10(lo)), 10.0 ** math.ceil(math.log10(hi) + 1e-12))
-    decades(ax)
-    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    readable_log_axis(ax)
 
 
 def heldout(numbers, path):
@@ -44,7 +43,7 @@ def heldout(numbers, path):
         t = np.arange(len(b["p50"])) * b["time_step_s"]
         ax.fill_between(t, b["p5"], b["p95"], color=LAW_COLOURS["fuzzy"], alpha=0.25, label="5 - 95 %")
         ax.semilogy(t, b["p50"], color=LAW_COLOURS["fuzzy"], lw=1.5, label="median")
-        decades(ax)
+        readable_log_axis(ax)
         ax.legend(fontsize=8)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("|position error| [m]")
