@@ -51,7 +51,7 @@ def _sources():
     own = ["__init__.py", "glue.py", "variables.py", "front_contract.py", "requirements.py", "build.py",
            "front.py"] + [f.script for f in FMUS]
     files += sorted(_HERE / name for name in own)
-    files.append(front.SOURCE)
+    files += [front.SOURCE, front.LOADER_SOURCE]
     return comp, files
 
 

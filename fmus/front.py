@@ -1,6 +1,8 @@
 """Put triwheel's C front (``front/fmi2_front.c``) in front of pythonfmu's library in a built FMU.
 
-The front passes every message to the host's logger as data, finalizes Python at exit in C
+The FMU's ``<id>.so`` is the loader (``front/fmi2_loader.c``), which references no Python symbol:
+it finds a Python for the FMU (the one in the process, the one a standalone FMU carries, or an
+installed libpython) and then loads the front, ``<id>_front.so``. The front passes every message to the host's logger as data, finalizes Python at exit in C
 hosts, keeps a Python thread state for each host thread, enforces the FMI 2.0 state machine,
 checks the GUID and the FMU states a host passes, returns fmi2Error for refused calls, decodes
 resource URIs, and forwards every call to pythonfmu's library, which stays in the FMU as
@@ -22,6 +24,10 @@ from pathlib import Path
 from . import front_contract
 
 SOURCE = Path(__file__).resolve().parent / "front" / "fmi2_front.c"
+#: The loader (``<id>.so``): finds Python for the front, then loads it (``<id>`` + FRONT_SUFFIX).
+LOADER_SOURCE = SOURCE.with_name("fmi2_loader.c")
+#: The front is renamed to <id> + this (the loader loads it from beside itself).
+FRONT_SUFFIX = "_front.so"
 #: Set to 1 to build FMUs with pythonfmu's library alone (for comparison, or a host that needs it).
 DISABLE_VARIABLE = "TRIWHEEL_NO_FMI_FRONT"
 #: pythonfmu's library is renamed to <id> + this (the front loads it from beside itself).
@@ -53,25 +59,65 @@ def why_not() -> str:
     return front_contract.check()
 
 
-def compile_front(out: Path) -> None:
-    """Compile the front into the shared library ``out`` (raises RuntimeError with the compiler's message)."""
+#: The Python 3 minor versions an ordinary FMU's loader looks for (requirements.PYTHON_MIN on, as tested).
+PYTHON_MINORS = (11, 12, 13)
+
+
+def build_libpython() -> str:
+    """The shared libpython of the building Python ('' if it has none): the loader tries it first."""
+    import sys
+    var = sysconfig.get_config_var
+    name = var("INSTSONAME") or f"libpython{sys.version_info.major}.{sys.version_info.minor}.so.1.0"
+    for folder in (var("LIBDIR"), os.path.join(var("LIBDIR") or "", var("MULTIARCH") or "")):
+        path = Path(folder or "", name)
+        if folder and var("Py_ENABLE_SHARED") and path.is_file():
+            return str(path.resolve())
+    return ""
+
+
+def _cc() -> str:
     cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
-    cmd = [cc, "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-Wall",
-           f"-I{sysconfig.get_paths()['include']}", f"-I{_fmi_headers()}", str(SOURCE), "-o", str(out), "-ldl",
-           "-lpthread"]
+    if cc is None:
+        raise RuntimeError("no C compiler (cc or gcc)")
+    return cc
+
+
+def compile_loader(out: Path) -> None:
+    """Compile the loader into the shared library ``out`` (no Python headers: it references no Python symbol)."""
+    libpython = build_libpython()
+    if '"' in libpython or "\\" in libpython:
+        libpython = ""
+    minors = "{" + ", ".join(map(str, PYTHON_MINORS)) + "}"
+    cmd = [_cc(), "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-Wall", f"-I{_fmi_headers()}",
+           f'-DBUILD_LIBPYTHON="{libpython}"', f"-DPYTHON_MINORS={minors}", str(LOADER_SOURCE), "-o", str(out),
+           "-ldl", "-lpthread"]
+    _run_compiler(cmd, LOADER_SOURCE)
+
+
+def _run_compiler(cmd: list, source: Path) -> None:
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
-        raise RuntimeError(f"compiling {SOURCE.name} failed: {(proc.stderr.strip() or 'no message')[:500]}")
+        raise RuntimeError(f"compiling {source.name} failed: {(proc.stderr.strip() or 'no message')[:500]}")
+
+
+def compile_front(out: Path) -> None:
+    """Compile the front into the shared library ``out`` (raises RuntimeError with the compiler's message)."""
+    cmd = [_cc(), "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-Wall",
+           f"-I{sysconfig.get_paths()['include']}", f"-I{_fmi_headers()}", str(SOURCE), "-o", str(out), "-ldl",
+           "-lpthread"]
+    _run_compiler(cmd, SOURCE)
 
 
 def compiled(folder: Path):
-    """The front compiled once into ``folder`` for several FMUs: (its path, '') or (None, why not)."""
+    """The front and the loader compiled once into ``folder`` for several FMUs: (the front's path, '') or
+    (None, why not); the loader is ``fmi2_loader.so`` beside the front."""
     reason = why_not()
     if reason:
         return None, reason
     out = Path(folder) / "fmi2_front.so"
     try:
         compile_front(out)
+        compile_loader(out.with_name("fmi2_loader.so"))
     except RuntimeError as exc:
         return None, str(exc)
     return out, ""
@@ -93,12 +139,15 @@ def attach(fmu: Path, model_identifier: str, binary=None) -> str:
         with tempfile.TemporaryDirectory(prefix="triwheel_front_") as tmp:
             built, reason = compiled(Path(tmp))
             front_bytes = built.read_bytes() if built else None
+            loader_bytes = built.with_name("fmi2_loader.so").read_bytes() if built else None
     else:
         front_bytes = Path(binary).read_bytes()
-    if front_bytes is None:                # an unusual compiler: the FMU still works without the front
+        loader_bytes = Path(binary).with_name("fmi2_loader.so").read_bytes()
+    if front_bytes is None or loader_bytes is None:    # an unusual compiler: the FMU still works without the front
         return reason
     entries[f"binaries/{PLATFORM}/{model_identifier}{REAL_SUFFIX}"] = entries[name]
-    entries[name] = front_bytes
+    entries[f"binaries/{PLATFORM}/{model_identifier}{FRONT_SUFFIX}"] = front_bytes
+    entries[name] = loader_bytes
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
         for entry, data in entries.items():
             z.writestr(entry, data)

@@ -53,6 +53,8 @@
 
 /* the contract (fmus/front_contract.py) */
 #define FRONT_SUFFIX "_pythonfmu.so"
+/* this file's own name ends so (the loader, <id>.so, loads it) */
+#define OWN_SUFFIX "_front.so"
 #define HANDOVER_MODULE "triwheel_fmi_front"
 #define PROTOCOL_ATTRIBUTE "fmi_front_protocol"
 #define PROTOCOL 2L
@@ -138,13 +140,18 @@ static void load_real(void)
         snprintf(real.error, sizeof real.error, "triwheel front: cannot find its own file");
         return;
     }
-    size_t n = strlen(info.dli_fname);
-    if (n < 3 || strcmp(info.dli_fname + n - 3, ".so") != 0) {
+    /* <id>_front.so (loaded by the FMU's loader, fmi2_loader.c) or <id>.so: <id>_pythonfmu.so beside it */
+    size_t n = strlen(info.dli_fname), own = strlen(OWN_SUFFIX);
+    if (n > own && strcmp(info.dli_fname + n - own, OWN_SUFFIX) == 0)
+        n -= own;
+    else if (n > 3 && strcmp(info.dli_fname + n - 3, ".so") == 0)
+        n -= 3;
+    else {
         snprintf(real.error, sizeof real.error, "triwheel front: unexpected file name %s", info.dli_fname);
         return;
     }
     char path[4096];
-    snprintf(path, sizeof path, "%.*s%s", (int)(n - 3), info.dli_fname, FRONT_SUFFIX);
+    snprintf(path, sizeof path, "%.*s%s", (int)n, info.dli_fname, FRONT_SUFFIX);
     void* lib = real.lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!lib) {
         snprintf(real.error, sizeof real.error, "triwheel front: cannot load %s: %s", path, dlerror());
@@ -268,14 +275,19 @@ static void say(Front* f, fmi2Status status, const char* category, const char* m
 }
 
 /* The logger pythonfmu is given: its messages (which it passes as formats, with no arguments)
- * go to the host of the instance being called, as data, with the host's environment. */
+ * go to the host of the instance being called, as data, with the host's environment.
+ * pythonfmu's own debug logging is always on (it drops every message when it is off, the reason
+ * fmi2Instantiate failed among them): the front passes an error or fatal message always, any
+ * other as the host chose (fmi2SetDebugLogging, the categories). */
 static void pythonfmu_logger(fmi2ComponentEnvironment ignored, fmi2String instance, fmi2Status status,
                              fmi2String category, fmi2String message, ...)
 {
     (void)ignored;
     (void)instance;
     Front* f = calling;
-    if (f)
+    if (!f)
+        return;
+    if (status >= fmi2Error || (f->debug_logging && category_passes(f, category ? category : "")))
         say(f, status, category, message);
 }
 
@@ -724,7 +736,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     int python_was_running = Py_IsInitialized();
     enter(f);
     fmi2Component c = real.Instantiate(instanceName, fmuType, fmuGUID, location, &f->for_pythonfmu, visible,
-                                       loggingOn);
+                                       fmi2True);   /* the front filters (pythonfmu_logger) */
     calling = NULL;
     free(location);
     if (!c) {
@@ -780,7 +792,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n,
     ENTER(f, c, ANY_STATE, "fmi2SetDebugLogging")
     if (!set_categories(f, loggingOn == fmi2True, n, categories))
         return refuse(f, "fmi2SetDebugLogging: out of memory for the log categories");
-    return CALL(f, real.SetDebugLogging(f->c, loggingOn, n, categories));
+    return CALL(f, real.SetDebugLogging(f->c, fmi2True, 0, NULL));   /* the front filters */
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real start,

@@ -59,6 +59,7 @@ def _taken_by_front() -> bool:
 def test_built_fmus_carry_the_front_beside_pythonfmus_library(fmu_dir, needs_front):
     for spec in FMUS:
         assert _binaries(fmu_dir / f"{spec.model}.fmu") == [f"binaries/linux64/{spec.model}.so",
+                                                            f"binaries/linux64/{spec.model}{front.FRONT_SUFFIX}",
                                                             f"binaries/linux64/{spec.model}{front.REAL_SUFFIX}"]
     assert '"without_fmi_front": {}' in (fmu_dir / "build-stamp.json").read_text()
 
@@ -170,7 +171,8 @@ def test_a_wrong_guid_is_refused_at_instantiate(fmu_dir, needs_front, tmp_path):
     messages = []
     with pytest.raises(Exception, match="Failed to instantiate"):
         fmu.instantiate(callbacks=_collecting_callbacks(messages), loggingOn=True)
-    assert messages and f"fmi2Instantiate was given the GUID {other}" in messages[0][1]
+    errors = [m for m in messages if m[0] != "ok"]         # (with logging on the loader first says which Python)
+    assert errors and f"fmi2Instantiate was given the GUID {other}" in errors[0][1]
     fmu.freeLibrary()
 
 
@@ -288,9 +290,10 @@ def test_a_missing_resources_folder_is_an_error_at_instantiate(fmu_dir, needs_fr
     messages = []
     with pytest.raises(Exception, match="Failed to instantiate"):
         fmu.instantiate(callbacks=_collecting_callbacks(messages), loggingOn=True)   # pythonfmu alone: SIGSEGV
-    assert len(messages) == 1 and messages[0][0] == "error"
+    assert [m[0] for m in messages] == ["ok", "error"]      # which Python serves the FMU, then why it failed
+    assert messages[0][1].startswith("the host's Python 3.")
     assert re.fullmatch(r"the resource folder .*/plant/resources \(from file://.*\) does not exist or has no "
-                        r"slavemodule.txt", messages[0][1])
+                        r"slavemodule.txt", messages[1][1])
     fmu.freeLibrary()
 
 
