@@ -159,6 +159,14 @@ def normalize_zip(fmu: Path) -> None:
             z.writestr(info, data)
 
 
+def standalone_digest() -> str:
+    """The digest of a standalone build: the ordinary build's, what of this Python the FMUs carry
+    (version, numpy, scipy) and the standalone builder itself."""
+    from . import standalone
+    own = (_HERE / "standalone.py").read_bytes()
+    return hashlib.sha256(f"{build_digest(True)} standalone {standalone.python_facts()} ".encode() + own).hexdigest()
+
+
 @dataclass(frozen=True)
 class Build:
     """What :func:`build_all` made: the FMU files, their build digest, and for each FMU without the
@@ -167,10 +175,16 @@ class Build:
     paths: tuple
     digest: str
     without_front: dict
+    standalone: bool = False
 
 
-def build_all(out_dir, log=print) -> Build:
-    """Build every FMU into the folder ``out_dir`` (created; FMUs of the same names replaced)."""
+def build_all(out_dir, log=print, standalone: bool = False) -> Build:
+    """Build every FMU into the folder ``out_dir`` (created; FMUs of the same names replaced).
+
+    ``standalone``: each FMU carries this Python's interpreter and the packages it imports
+    (``standalone.py``); raises BuildError where that cannot be done (no shared libpython, no C front)."""
+    if standalone:
+        return _build_standalone(Path(out_dir), log)
     out_dir = Path(out_dir)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -187,3 +201,28 @@ def build_all(out_dir, log=print) -> Build:
             if log:
                 log(f"built {path}" + (f" (without the C front: {reason})" if reason else ""))
     return Build(tuple(built), build_digest(not without_front), without_front)
+
+
+def _build_standalone(out_dir: Path, log) -> Build:
+    from .standalone import StandaloneError, make_standalone, why_not
+    reason = why_not()
+    if reason:
+        raise BuildError(f"no standalone FMUs: {reason}")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BuildError(f"FMU folder {str(out_dir)!r} cannot be created: {exc.strerror}") from None
+    built = []
+    with tempfile.TemporaryDirectory(prefix="triwheel_ordinary_") as tmp:
+        ordinary = build_all(tmp, log=None)
+        if ordinary.without_front:
+            raise BuildError(f"no standalone FMUs: built without the C front ({ordinary.without_front})")
+        for spec, path in zip(FMUS, ordinary.paths, strict=True):
+            try:
+                out = make_standalone(path, out_dir / path.name, spec.model)
+            except StandaloneError as exc:
+                raise BuildError(f"standalone {path.name}: {exc}") from None
+            built.append(out)
+            if log:
+                log(f"built {out} (standalone, {out.stat().st_size / 1e6:.1f} MB)")
+    return Build(tuple(built), standalone_digest(), {}, standalone=True)

@@ -1,6 +1,13 @@
 """FMU ``DynamicController``: adaptive sliding-mode control (37)-(40), 100 Hz."""
 
 import importlib.util
+import sys
+from pathlib import Path
+
+# a standalone FMU's packages, for the Python it carries: after the host's own (which win)
+_CARRIED = Path(__file__).resolve().parent / f"python{sys.version_info[0]}.{sys.version_info[1]}"
+if _CARRIED.is_dir() and str(_CARRIED) not in sys.path:
+    sys.path.append(str(_CARRIED))
 
 # inside the FMU, the package that travels in resources/ (first, what this Python lacks for it)
 if importlib.util.find_spec("triwheel_dynamic_controller_lib") is not None:

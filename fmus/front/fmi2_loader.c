@@ -297,8 +297,16 @@ static int load_installed(void)
                              "no Python for this FMU in the process, and no libpython of Python 3.11-3.13 "
                              "found (set TRIWHEEL_LIBPYTHON to one, preload it as `triwheel host-env` prints, "
                              "or use a standalone FMU: triwheel build --standalone). Looked at:");
-    for (int pass = 0; pass < 2; pass++) {
-        for (int i = 0; i < n_candidates; i++) {
+    const char* chosen = getenv("TRIWHEEL_LIBPYTHON");
+    int only_first = chosen && *chosen;               /* the user's choice is final */
+    char real[PATH_MAX];
+    if (only_first && (!realpath(chosen, real) || n_candidates == 0 || strcmp(real, candidates[0].path) != 0)) {
+        snprintf(front.error, sizeof front.error, "TRIWHEEL_LIBPYTHON=%s is not a file (it names the libpython "
+                 "for the FMUs to load, e.g. /usr/lib/x86_64-linux-gnu/libpython3.11.so.1.0)", chosen);
+        return -1;
+    }
+    for (int pass = only_first ? 1 : 0; pass < 2; pass++) {
+        for (int i = 0; i < (only_first ? (n_candidates > 0) : n_candidates); i++) {
             Candidate* c = &candidates[i];
             if (c->minor >= 0 && !minor_supported(c->minor))
                 continue;

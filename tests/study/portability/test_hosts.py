@@ -54,8 +54,8 @@ def test_host_env_says_when_there_is_no_shared_libpython(monkeypatch, capsys):
     assert "has no shared libpython" in captured.err and len(captured.err.strip().splitlines()) == 1
 
 
-@pytest.mark.fmu
-def test_a_c_host_loads_the_fmu_with_the_host_env_lines(fmu_dir, tmp_path):
+def _plant_in_c_host(fmu_dir, tmp_path):
+    """(fmi_host's command line running the Plant FMU 1 s at constant torques, the printed outputs' names)."""
     require("gcc")
     cc = shutil.which("gcc") or shutil.which("cc")
     import fmpy
@@ -69,20 +69,42 @@ def test_a_c_host_loads_the_fmu_with_the_host_env_lines(fmu_dir, tmp_path):
         zf.extractall(unzipped)
     md = read_model_description(str(fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    args = [str(exe), str(unzipped / "binaries" / "linux64" / "Plant.so"), md.guid,
+    return [str(exe), str(unzipped / "binaries" / "linux64" / "Plant.so"), md.guid,
             (unzipped / "resources").as_uri(), "0.001", str(STEPS),
             "2", str(vr["tau1"]), repr(TORQUES[0]), str(vr["tau2"]), repr(TORQUES[1]),
             str(len(OUTPUTS)), *[str(vr[n]) for n in OUTPUTS]]
+
+
+@pytest.mark.fmu
+def test_a_c_host_loads_the_fmu_without_host_env_and_with_it(fmu_dir, tmp_path):
+    args = _plant_in_c_host(fmu_dir, tmp_path)
     clean = {"PATH": os.environ.get("PATH", "/usr/bin:/bin")}     # nothing of this Python's environment
     bare = subprocess.run(args, env=clean, capture_output=True, text=True, timeout=120)
-    # why the preload is needed (pythonfmu's library and triwheel's C front take Python from the process)
-    assert bare.returncode == 3 and re.search(r"undefined symbol: _?Py", bare.stderr), bare.stderr
+    assert bare.returncode == 0, bare.stderr         # the FMU's loader found this Python's libpython itself
     env = dict(hostenv.host_environment().variables())
     run = subprocess.run(args, env={**clean, **env}, capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr
     values = [float(x) for x in run.stdout.split()]
     # the same Python code on the same inputs: bit for bit; 1e-12 m leaves room for nothing but rounding
     assert np.max(np.abs(np.array(values) - _in_process_plant())) <= 1e-12
+    assert bare.stdout == run.stdout
+
+
+@pytest.mark.fmu
+def test_a_c_host_is_told_why_at_instantiate_with_logging_off(fmu_dir, tmp_path):
+    """A libpython whose Python lacks numpy (chosen with TRIWHEEL_LIBPYTHON): fmi2Instantiate fails
+    and the log, with loggingOn false, says what is missing and in which Python."""
+    candidates = sorted(Path(hostenv.sys.base_prefix).parent.glob("3.1[23]*/lib/libpython3.1[23].so.1.0"))
+    probe = [(lib, subprocess.run([str(lib.parent.parent / "bin" / "python3"), "-c", "import numpy"],
+                                  capture_output=True).returncode) for lib in candidates]
+    without = [lib for lib, rc in probe if rc != 0]
+    if not without:
+        pytest.skip("no shared libpython of Python 3.12/3.13 without numpy beside this one (pyenv)")
+    args = _plant_in_c_host(fmu_dir, tmp_path)
+    env = {"PATH": "/usr/bin:/bin", "TRIWHEEL_LIBPYTHON": str(without[0])}
+    bare = subprocess.run(args, env=env, capture_output=True, text=True, timeout=120)
+    assert bare.returncode == 5, bare.stderr                         # fmi_host: instantiate failed
+    assert re.search(r"the Plant FMU needs numpy >= 2\.0, which Python 3\.1[23]\.\d+ .* cannot import", bare.stderr)
 
 
 @pytest.mark.fmu
