@@ -2,15 +2,15 @@
 
 The FMU's ``<id>.so`` is the loader (``front/fmi2_loader.c``), which references no Python symbol:
 it finds a Python for the FMU (the one in the process, the one a standalone FMU carries, or an
-installed libpython) and then loads the front, ``<id>_front.so``. The front passes every message to the host's logger as data, finalizes Python at exit in C
-hosts, keeps a Python thread state for each host thread, enforces the FMI 2.0 state machine,
-checks the GUID and the FMU states a host passes, returns fmi2Error for refused calls, decodes
-resource URIs, and forwards every call to pythonfmu's library, which stays in the FMU as
-``<id>_pythonfmu.so``. Its contract with the glue and with pythonfmu is ``front_contract.py``,
-checked here (:func:`why_not`). It is compiled here, for the platform of this machine, with the C
-compiler and the Python headers of this interpreter; where either is missing (or
-:data:`DISABLE_VARIABLE` is set) the FMU keeps pythonfmu's library alone, without those
-guarantees. docs/fmus.md gives the reasons.
+installed libpython) and then loads the front, ``<id>_front.so``. The front passes every message to
+the host's logger as data, finalizes Python at exit in C hosts, keeps a Python thread state for
+each host thread, enforces the FMI 2.0 state machine, checks the GUID and the FMU states a host
+passes, returns fmi2Error for refused calls, decodes resource URIs, and forwards every call to
+pythonfmu's library, which stays in the FMU as ``<id>_pythonfmu.so``. Its contract with the glue
+and with pythonfmu is ``front_contract.py``, checked here (:func:`why_not`). It is compiled here,
+for the platform of this machine, with the C compiler and the Python headers of this interpreter;
+where either is missing (or :data:`DISABLE_VARIABLE` is set) the FMU keeps pythonfmu's library
+alone, without those guarantees. docs/fmus.md gives the reasons.
 """
 
 import os

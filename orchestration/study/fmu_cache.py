@@ -22,7 +22,7 @@ from pathlib import Path
 
 from ..core.files import LockFile, write_atomically
 from ..fmus import front
-from ..fmus.build import FMUS, BuildError, build_all, build_digest
+from ..fmus.build import FMUS, BuildError, build_all, build_digest, standalone_digest
 from .errors import BadUsageError
 
 STAMP = "build-stamp.json"
@@ -40,9 +40,10 @@ def cache_root() -> Path:
     return Path(base) / "triwheel" / "fmus"
 
 
-def current_digest() -> str:
-    """The digest of the build this machine makes now (with the C front where it can be built)."""
-    return build_digest(not front.why_not())
+def current_digest(standalone: bool = False) -> str:
+    """The digest of the build this machine makes now (with the C front where it can be built;
+    ``standalone``: FMUs that carry this Python, ``fmus/standalone.py``)."""
+    return standalone_digest() if standalone else build_digest(not front.why_not())
 
 
 def _sha256(path: Path) -> str:
@@ -86,9 +87,10 @@ def _foreign(folder: Path) -> list:
         return []
 
 
-def ensure_built(fmu_dir=None, log=None) -> Path:
-    """The folder holding this machine's current build of the FMUs, built first if need be."""
-    digest = current_digest()
+def ensure_built(fmu_dir=None, log=None, standalone: bool = False) -> Path:
+    """The folder holding this machine's current build of the FMUs, built first if need be
+    (``standalone``: the standalone FMUs, in a cache folder of their own digest)."""
+    digest = current_digest(standalone)
     folder = Path(fmu_dir) if fmu_dir is not None else cache_root() / digest[:16]
     if up_to_date(folder, digest):
         return folder
@@ -103,16 +105,16 @@ def ensure_built(fmu_dir=None, log=None) -> Path:
         raise BuildError(f"FMU folder {str(folder)!r} cannot be created: {exc.strerror}") from None
     with LockFile(folder / _LOCK):
         if not up_to_date(folder, digest):          # another builder may have finished while we waited
-            _build_locked(folder, digest, log)
+            _build_locked(folder, digest, log, standalone)
     return folder
 
 
-def _build_locked(folder: Path, digest: str, log) -> None:
+def _build_locked(folder: Path, digest: str, log, standalone: bool = False) -> None:
     for stale in folder.glob(_STAGING + "*"):          # left by a builder that was killed
         shutil.rmtree(stale, ignore_errors=True)
     staging = Path(tempfile.mkdtemp(prefix=_STAGING, dir=folder))
     try:
-        build = build_all(staging, log=None)
+        build = build_all(staging, log=None, standalone=standalone)
         hashes = {p.name: _sha256(p) for p in build.paths}
         (folder / STAMP).unlink(missing_ok=True)       # from here on the folder holds no trusted build
         for p in build.paths:
@@ -122,7 +124,7 @@ def _build_locked(folder: Path, digest: str, log) -> None:
                 log(f"built {folder / p.name}" + (f" (without the C front: {reason})" if reason else ""))
         write_atomically(folder / STAMP, json.dumps(
             {"digest": build.digest, "fmus": [p.name for p in build.paths], "sha256": hashes,
-             "without_fmi_front": build.without_front}, indent=2) + "\n")
+             "without_fmi_front": build.without_front, "standalone": build.standalone}, indent=2) + "\n")
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     if build.digest != digest:

@@ -53,7 +53,8 @@ def _prepared(args, in_process: bool):
     from ..section_v.run import fmu_library, with_fmus
     system, _ = load(_system_path(args))
     if not in_process:
-        system = with_fmus(system, args.fmu_dir, log=lambda text: _note(args, text))
+        system = with_fmus(system, args.fmu_dir, log=lambda text: _note(args, text),
+                           standalone=getattr(args, "standalone", False))
     library = fmu_library()
     system = system.with_parameters(_overrides(args, _parameter_types(system, in_process, library)))
     return system, library
@@ -111,7 +112,7 @@ def print_summary(result) -> None:
 def build(args) -> int:
     with interrupts.importing():
         from ..fmu_cache import ensure_built
-    folder = ensure_built(args.out, log=lambda text: _note(args, text))
+    folder = ensure_built(args.out, log=lambda text: _note(args, text), standalone=args.standalone)
     print(f"FMUs in {folder}")
     return 0
 

@@ -119,6 +119,9 @@ def build_parser() -> argparse.ArgumentParser:
     build = command("build", "build the three FMUs")
     build.add_argument("--out", type=_nonempty_path, metavar="DIR",
                        help="folder to build into (default: the user's cache folder)")
+    build.add_argument("--standalone", action="store_true",
+                       help="FMUs that carry this Python's interpreter and the packages they import: they run "
+                            "where no Python is installed (26-54 MB each; docs/fmus.md)")
     _common(build, overwrite=False)
 
     info = command("info", "variables of an FMU, or components and connections of a system")
@@ -142,6 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
                              "at its own period; docs/portability.md says what exact rates cost)")
     export.add_argument("--parameter-files", action="store_true",
                         help="each component's parameter bindings as an .ssv file in the .ssp (default: inline)")
+    export.add_argument("--standalone", action="store_true",
+                        help="bundle the standalone FMUs (triwheel build --standalone): no Python needed to run them")
     _fmu_dir(export)
     _common(export, "bundle folder (default: a new results/bundle-<system>-<time>)")
 

@@ -76,12 +76,13 @@ def fmu_library() -> FmuLibrary:
     return FmuLibrary(hooks=hooks_for)
 
 
-def with_fmus(system, fmu_dir=None, log=None):
+def with_fmus(system, fmu_dir=None, log=None, standalone: bool = False):
     """``system`` with triwheel's own FMUs, where it names them and they are not there, pointed at
-    the FMU cache (built first if need be; ``fmu_dir`` for a folder of the user's)."""
+    the FMU cache (built first if need be; ``fmu_dir`` for a folder of the user's; ``standalone``:
+    the FMUs that carry their Python)."""
     if not needs_built_fmus(system):
         return system
-    return with_built_fmus(system, ensure_built(fmu_dir, log=log))
+    return with_built_fmus(system, ensure_built(fmu_dir, log=log, standalone=standalone))
 
 
 def check_duration(t_end, start_time, option: str = "--t-end") -> float:

@@ -99,3 +99,39 @@ def runtime_pythons() -> list:
             out.append((version, python))
     return out
 
+
+
+def system_arguments(system, folders: dict, t_end: float, every: int = 1) -> list:
+    """fmi_host's command line (without the executable) running ``system`` (a triwheel System whose
+    components' FMUs are extracted in ``folders``: component -> folder) coupled, the jacobi way, for
+    ``t_end`` s, a row every ``every`` base steps; each FMU prints all its outputs, in the order
+    of its model description (:func:`system_columns`)."""
+    from fmpy import read_model_description
+    names = [c.name for c in system.components]
+    mds = {c.name: read_model_description(str(c.source)) for c in system.components}
+    vr = {n: {v.name: v.valueReference for v in md.modelVariables} for n, md in mds.items()}
+    ticks = round((t_end - system.start_time) / system.base_step)
+    args = ["--generic", "--system", str(ticks), repr(system.base_step), str(every)]
+    for conn in system.connections:
+        args += ["--connect", str(names.index(conn.start_component)), str(vr[conn.start_component][conn.start_variable]),
+                 str(names.index(conn.end_component)), str(vr[conn.end_component][conn.end_variable])]
+    for c in system.components:
+        md, folder = mds[c.name], folders[c.name]
+        params = [(vr[c.name][k], float(v)) for k, v in c.parameters.items()]
+        outputs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+        args += [str(folder / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"), md.guid,
+                 (folder / "resources").as_uri(), repr(c.step_size), "0", str(len(params))]
+        for ref, value in params:
+            args += [str(ref), repr(value)]
+        args += [str(len(outputs)), *map(str, outputs)]
+    return args
+
+
+def system_columns(system) -> list:
+    """The columns of fmi_host's --system rows: time, then "<component>.<output>" of every FMU."""
+    from fmpy import read_model_description
+    cols = ["time"]
+    for c in system.components:
+        md = read_model_description(str(c.source))
+        cols += [f"{c.name}.{v.name}" for v in md.modelVariables if v.causality == "output"]
+    return cols

@@ -15,8 +15,16 @@ import subprocess
 import sys
 from pathlib import Path
 
-#: The environment of a command in the view: nothing of this process's.
+#: The environment of a command in the view: nothing of this process's ...
 BARE_ENV = ("PATH=/usr/bin:/bin", "HOME=/tmp")
+#: ... but the OpenBLAS settings of this machine (they choose OpenBLAS's kernels, whose last digits
+#: differ: a run in the view equals one outside only with the same ones)
+KEPT = ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")
+
+
+def environment() -> list:
+    """NAME=value of a command's environment in the view."""
+    return [*BARE_ENV, *(f"{k}={os.environ[k]}" for k in KEPT if k in os.environ)]
 
 
 def folders() -> list:
@@ -56,7 +64,8 @@ def script(command: list) -> str:
     lines = ["set -e"]
     lines += [f"mount -t tmpfs tmpfs {shlex.quote(f)}" for f in folders()]
     lines += [f"mount --bind /dev/null {shlex.quote(f)}" for f in files()]
-    lines.append("exec env -i " + " ".join(BARE_ENV) + " " + " ".join(shlex.quote(str(a)) for a in command))
+    lines.append("exec env -i " + " ".join(shlex.quote(e) for e in environment()) + " "
+                 + " ".join(shlex.quote(str(a)) for a in command))
     return "\n".join(lines)
 
 
