@@ -82,6 +82,13 @@ static int minor_of(const char* version)
     return atoi(version + 2);
 }
 
+/* The length of "3.11.7" in a Python version text ("3.11.7 (main, ...)"), at most 20. */
+static int version_length(const char* version)
+{
+    size_t n = strcspn(version, " ");
+    return (int)(n < 20 ? n : 20);
+}
+
 /* The version of the Python running in the process, or NULL if none. */
 static const char* running_python(void)
 {
@@ -361,19 +368,21 @@ static void load_front(void)
     if (running) {
         if (carried_minor >= 0 && minor_of(running) != carried_minor) {
             snprintf(front.error, sizeof front.error, "this standalone FMU carries Python 3.%d and its packages, "
-                     "but the host process runs Python %.20s, and two versions cannot share a process: run it "
+                     "but the host process runs Python %.*s, and two versions cannot share a process: run it "
                      "in a host of Python 3.%d, or in a C/C++ host (which then loads the carried one), or use "
-                     "the ordinary FMU, which runs in the host's Python", carried_minor, running, carried_minor);
+                     "the ordinary FMU, which runs in the host's Python", carried_minor, version_length(running),
+                     running, carried_minor);
             return;
         }
         static const int minors[] = PYTHON_MINORS;
         if (carried_minor < 0 && minor_of(running) < minors[0]) {
             snprintf(front.error, sizeof front.error, "this FMU runs in Python 3.%d or newer (with numpy and "
-                     "scipy), but the host process runs Python %.20s: use a host of a newer Python, or a "
-                     "standalone FMU (triwheel build --standalone) in a C/C++ host", minors[0], running);
+                     "scipy), but the host process runs Python %.*s: use a host of a newer Python, or a "
+                     "standalone FMU (triwheel build --standalone) in a C/C++ host", minors[0],
+                     version_length(running), running);
             return;
         }
-        snprintf(front.python, sizeof front.python, "the host's Python %.*s", (int)strcspn(running, " "), running);
+        snprintf(front.python, sizeof front.python, "the host's Python %.*s", version_length(running), running);
     } else if (carried_minor >= 0) {
         if (!dlopen(carried, RTLD_NOW | RTLD_GLOBAL)) {
             snprintf(front.error, sizeof front.error, "triwheel loader: cannot load the carried %s: %s", carried,

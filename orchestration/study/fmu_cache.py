@@ -40,10 +40,9 @@ def cache_root() -> Path:
     return Path(base) / "triwheel" / "fmus"
 
 
-def current_digest(standalone: bool = False) -> str:
-    """The digest of the build this machine makes now (with the C front where it can be built;
-    ``standalone``: FMUs that carry this Python, ``fmus/standalone.py``)."""
-    return standalone_digest() if standalone else build_digest(not front.why_not())
+def current_digest() -> str:
+    """The digest of the build this machine makes now (with the C front where it can be built)."""
+    return build_digest(not front.why_not())
 
 
 def _sha256(path: Path) -> str:
@@ -90,7 +89,7 @@ def _foreign(folder: Path) -> list:
 def ensure_built(fmu_dir=None, log=None, standalone: bool = False) -> Path:
     """The folder holding this machine's current build of the FMUs, built first if need be
     (``standalone``: the standalone FMUs, in a cache folder of their own digest)."""
-    digest = current_digest(standalone)
+    digest = standalone_digest() if standalone else current_digest()
     folder = Path(fmu_dir) if fmu_dir is not None else cache_root() / digest[:16]
     if up_to_date(folder, digest):
         return folder

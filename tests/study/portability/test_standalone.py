@@ -1,0 +1,157 @@
+"""Standalone FMUs (``triwheel build --standalone``) where no Python is installed.
+
+In a view of this machine with every Python hidden (no_python_view.py: as root, a mount namespace),
+the project's C host (fmi_host.c, built here) runs each standalone FMU alone and the three coupled
+as the exported Section V system, with a bare environment and no host-env; the ordinary FMUs
+there fail with the loader's reason. The numbers are compared, bit for bit, with triwheel's own
+master running the ordinary FMUs outside the view: the same Python code on the same floats with
+the same numpy (the building machine's), so no difference at all is allowed.
+
+Building the standalone FMUs takes ~40 s: these tests are slow (CI runs them, as root).
+"""
+
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from triwheel.study.fmu_cache import ensure_built, read_stamp
+from triwheel.study.portability.export import export_bundle
+from triwheel.study.section_v.run import run_system
+from triwheel.study.section_v.scenario import section_v_system, with_built_fmus
+
+from ...system_packages import require
+from . import generic_host, no_python_view
+
+pytestmark = [pytest.mark.fmu, pytest.mark.slow]
+MODELS = ("Plant", "DynamicController", "KinematicCompensator")
+#: Simulated seconds of the coupled run in the view (3 000 base steps: every FMU samples 30 times).
+T_SYSTEM = 3.0
+#: The largest standalone FMU expected (zipped; the compensator carries scipy): MB.
+LARGEST_MB = 70
+
+
+@pytest.fixture(scope="module")
+def standalone_dir(tmp_path_factory):
+    return ensure_built(tmp_path_factory.mktemp("standalone"), standalone=True)
+
+
+@pytest.fixture(scope="module")
+def view():
+    why = no_python_view.why_not()
+    if why:
+        pytest.skip(why)
+
+
+@pytest.fixture(scope="module")
+def host_exe(tmp_path_factory):
+    require("gcc")
+    return generic_host.compile_host(tmp_path_factory.mktemp("host") / "fmi_host")
+
+
+def _names(fmu: Path) -> list:
+    with zipfile.ZipFile(fmu) as z:
+        return z.namelist()
+
+
+def test_a_standalone_fmu_carries_an_interpreter_and_only_the_packages_it_imports(standalone_dir):
+    assert read_stamp(standalone_dir)["standalone"] is True
+    for model in MODELS:
+        fmu = standalone_dir / f"{model}.fmu"
+        names = _names(fmu)
+        assert any(n.startswith("binaries/linux64/python/lib/libpython3.") for n in names)
+        assert "binaries/linux64/python/lib/python3.11/os.py" in names or any(
+            n.endswith("/os.py") and "/python/lib/python3." in n for n in names)
+        packages = {n.split("/")[2] for n in names if n.startswith("resources/python3.")}
+        assert {"numpy"} <= packages and ("scipy" in packages) == (model == "KinematicCompensator")
+        assert not [n for n in names if "/tests/" in n or "/test/" in n or "/idlelib/" in n or "/tkinter/" in n]
+        assert any(n.endswith(".pyc") for n in names)                    # compiled: nothing to write at run time
+        assert fmu.stat().st_size < LARGEST_MB * 1e6
+
+
+def _run_alone(exe, fmu, folder, env_run):
+    parts = [generic_host.fmu_arguments(fmu, generic_host.extract(fmu, folder))]
+    return env_run([str(exe), "--generic", *[a for p in parts for a in p]])
+
+
+def _outside(command):
+    env = dict(e.split("=", 1) for e in no_python_view.environment())
+    return subprocess.run(command, capture_output=True, text=True, timeout=600, env=env)
+
+
+def test_each_standalone_fmu_runs_where_no_python_is_installed(standalone_dir, fmu_dir, view, host_exe, tmp_path):
+    for model in MODELS:
+        inside = _run_alone(host_exe, standalone_dir / f"{model}.fmu", tmp_path / "s" / model, no_python_view.run)
+        assert inside.returncode == 0, inside.stderr
+        ordinary = _run_alone(host_exe, fmu_dir / f"{model}.fmu", tmp_path / "o" / model, _outside)
+        assert ordinary.returncode == 0, ordinary.stderr
+        assert inside.stdout == ordinary.stdout and len(inside.stdout.split()) == 2     # %.17g: bit for bit
+
+
+def test_the_ordinary_fmus_in_that_view_fail_with_the_loaders_reason(fmu_dir, view, host_exe, tmp_path):
+    # (this is what proves the view hides every Python: the loader finds none)
+    bare = _run_alone(host_exe, fmu_dir / "Plant.fmu", tmp_path / "Plant", no_python_view.run)
+    assert bare.returncode == 5
+    assert "no libpython of Python 3.11-3.13 found" in bare.stderr and "triwheel build --standalone" in bare.stderr
+
+
+def test_the_three_run_section_v_there_with_the_numbers_of_triwheels_master(standalone_dir, fmu_dir, view, host_exe,
+                                                                              tmp_path):
+    exported = export_bundle(with_built_fmus(section_v_system(), standalone_dir), tmp_path / "bundle").system
+    folders = {c.name: generic_host.extract(Path(c.source), tmp_path / "x" / c.name) for c in exported.components}
+    every = 10
+    proc = no_python_view.run([str(host_exe), *generic_host.system_arguments(exported, folders, T_SYSTEM, every)])
+    assert proc.returncode == 0, proc.stderr
+    rows = np.array([[float(x) for x in line.split(",")] for line in proc.stdout.split()])
+    # triwheel's master, the same system with the ordinary FMUs, outside the view
+    ordinary = {c.name: str(fmu_dir / Path(c.source).name) for c in exported.components}
+    system = _with_sources(exported, ordinary)
+    master = run_system(system, tmp_path / "master", t_end=T_SYSTEM, coupling="jacobi",
+                        record_interval=every * exported.base_step, keep_results=True, figures=False).results
+    columns = generic_host.system_columns(exported)
+    assert len(rows) == len(master) == round(T_SYSTEM / exported.base_step / every) + 1
+    compared = [c for c in columns if c in master.dtype.names]
+    assert len(compared) >= 20 and "Plant.x_r" in compared and "DynamicController.tau1" in compared
+    for name in compared:
+        assert np.array_equal(rows[:, columns.index(name)], master[name]), name
+
+
+def _with_sources(system, sources: dict):
+    from dataclasses import replace
+    return replace(system, components=tuple(replace(c, source=sources[c.name]) for c in system.components))
+
+
+def test_a_standalone_fmu_in_a_python_host_of_another_version_says_why(standalone_dir, tmp_path):
+    """pyenv's 3.12/3.13 without triwheel: the FMU's loader refuses (two Pythons in one process are not
+    safe) with the reason, at fmi2Instantiate, logging off."""
+    others = sorted(Path(sys.base_prefix).parent.glob("3.1[23]*/bin/python3"))
+    if not others:
+        pytest.skip("no Python 3.12 or 3.13 here (pyenv) to be the host")
+    folder = generic_host.extract(standalone_dir / "Plant.fmu", tmp_path / "Plant")
+    from fmpy import read_model_description
+    guid = read_model_description(str(standalone_dir / "Plant.fmu")).guid
+    code = _CTYPES_HOST.format(lib=folder / "binaries/linux64/Plant.so", guid=guid, uri=(folder / "resources").as_uri())
+    proc = subprocess.run([str(others[-1]), "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "NULL" in proc.stdout
+    assert "this standalone FMU carries Python 3.11 and its packages, but the host process runs Python 3.1" in proc.stdout
+
+
+#: A Python host in ctypes (as FMPy's FMU2Slave calls an FMU), logging off; prints what was logged.
+_CTYPES_HOST = r'''
+import ctypes
+lib = ctypes.CDLL("{lib}")
+LOGGER = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p,
+                          ctypes.c_char_p)
+logger = LOGGER(lambda env, name, status, category, fmt, arg: print(status, (arg or b"").decode()))
+class Callbacks(ctypes.Structure):
+    _fields_ = [("logger", LOGGER), ("allocate", ctypes.c_void_p), ("free", ctypes.c_void_p),
+                ("step_finished", ctypes.c_void_p), ("env", ctypes.c_void_p)]
+callbacks = Callbacks(logger, None, None, None, None)
+lib.fmi2Instantiate.restype = ctypes.c_void_p
+c = lib.fmi2Instantiate(b"host", 1, b"{guid}", b"{uri}", ctypes.byref(callbacks), 0, 0)
+print("NULL" if not c else "instance")
+'''
