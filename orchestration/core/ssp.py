@@ -1,10 +1,14 @@
 """The system as an SSP file: read (``.ssd``, zipped ``.ssp`` or a folder) and write.
 
 Conventions (those libcosim and Ecos read): namespaces ``ssd``, ``ssc``, ``ssv``,
-``osp`` declared on the root; each component's step size as
-``<ssc:Annotation type="com.opensimulationplatform"><osp:StepSizeHint value=".."/>``;
+``osp`` declared on the root; each component's step size, where it is not the base step, as
+``<ssc:Annotation type="com.opensimulationplatform"><osp:StepSizeHint value=".."/>`` (a
+component without one communicates at the base step, as in libcosim and Ecos);
 the base step as ``osp:Algorithm/osp:FixedStepAlgorithm baseStepSize`` in the
-annotations of ``ssd:DefaultExperiment``; parameters as inline
+annotations of ``ssd:DefaultExperiment``, and for OMSimulator also as
+``oms:SimulationInformation/oms:FixedStepMaster stepSize`` in an annotation of type
+``org.openmodelica`` of ``ssd:System`` (OMSimulator's command line needs a system
+annotation of its own and refuses any annotation of a component); parameters as inline
 ``ssv:ParameterSet`` bindings (or ``.ssv`` files named by ``source``). A component's
 kind (its in-process model) is the stem of its FMU file name. The order of
 ``ssd:Elements`` means nothing to the couplings: the sampled coupling orders the
@@ -33,8 +37,13 @@ NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd",
 }
 OSP_ANNOTATION = "com.opensimulationplatform"
+#: The annotation type OMSimulator reads its system's master algorithm from.
+OMS_ANNOTATION = "org.openmodelica"
+#: OMSimulator's fixed-step master (its own name for it) and the relative tolerance it is given.
+OMS_MASTER, OMS_TOLERANCE = "oms-ma", "0.0001"
 #: Connector declarations: {component: {connector: (kind, type[, unit])}}.
 Connectors = Mapping[str, Mapping[str, tuple[str, ...]]]
 SSD_NAME = "SystemStructure.ssd"
@@ -141,7 +150,7 @@ def read_system(path: StrPath) -> tuple[System, dict[str, dict[str, tuple[str, .
     if system is None:
         raise BadSystemError(f"{origin}: ssd:System is missing")
     sys_name = system.get("name") or root.get("name") or path.stem
-    comps: list[Component] = []
+    pending: list[tuple[str, str, str, float | None, dict[str, Any]]] = []
     connectors: dict[str, dict[str, tuple[str, ...]]] = {}
     elements = system.find("ssd:Elements", NS)
     if elements is None or not len(elements):
@@ -189,11 +198,9 @@ def read_system(path: StrPath) -> tuple[System, dict[str, dict[str, tuple[str, .
             if hint is not None:
                 step = _float(_attr(hint, "value", f"{where}: osp:StepSizeHint", origin),
                               f"{where}: osp:StepSizeHint", origin)
-        if step is None:
-            raise BadSystemError(f"{origin}: {where}: no step size (osp:StepSizeHint annotation)")
         src = PurePosixPath(source)
         resolved = source if src.is_absolute() else str(base / source)
-        comps.append(Component(name, resolved, src.stem, step, params))
+        pending.append((name, resolved, src.stem, step, params))      # no step size hint: the base step
         connectors[name] = decl
     conns: list[Connection] = []
     for c in system.findall("ssd:Connections/ssd:Connection", NS):
@@ -219,6 +226,8 @@ def read_system(path: StrPath) -> tuple[System, dict[str, dict[str, tuple[str, .
                              "osp:Algorithm/osp:FixedStepAlgorithm baseStepSize)")
     if not base_step > 0:
         raise BadSystemError(f"{origin}: base step {base_step!r} s must be > 0")
+    comps = [Component(name, source, kind, base_step if step is None else step, params)
+             for name, source, kind, step, params in pending]
     result = System(sys_name, tuple(comps), tuple(conns), base_step, start, stop, origin, connectors)
     check_structure(result, connectors)
     return result, connectors
@@ -314,12 +323,17 @@ def system_to_xml(system: System, connectors: Connectors,
         elif c.parameters:
             values = _sub(_sub(_sub(comp, "ssd:ParameterBindings"), "ssd:ParameterBinding"), "ssd:ParameterValues")
             values.append(parameter_set_xml(c.parameters, parameter_set_name))
-        ann = _sub(_sub(comp, "ssd:Annotations"), "ssc:Annotation", type=OSP_ANNOTATION)
-        _sub(ann, "osp:StepSizeHint", value=repr(c.step_size))
+        if c.step_size != system.base_step:
+            ann = _sub(_sub(comp, "ssd:Annotations"), "ssc:Annotation", type=OSP_ANNOTATION)
+            _sub(ann, "osp:StepSizeHint", value=repr(c.step_size))
     links = _sub(sysel, "ssd:Connections")
     for conn in system.connections:
         _sub(links, "ssd:Connection", startElement=conn.start_component, startConnector=conn.start_variable,
              endElement=conn.end_component, endConnector=conn.end_variable)
+    oms = _sub(_sub(_sub(_sub(sysel, "ssd:Annotations"), "ssc:Annotation", type=OMS_ANNOTATION), "oms:Annotations"),
+               "oms:SimulationInformation")
+    _sub(oms, "oms:FixedStepMaster", description=OMS_MASTER, stepSize=repr(system.base_step),
+         relativeTolerance=OMS_TOLERANCE)
     if units:
         declared = _sub(root, "ssd:Units")
         for name, base in sorted(units.items()):

@@ -22,7 +22,7 @@ def fake_builder(monkeypatch, tmp_path):
     cache in a folder of the test's."""
     calls = []
 
-    def fake_build_all(out_dir, log=None):
+    def fake_build_all(out_dir, log=None, standalone=False):
         paths = []
         for spec in FMUS:
             calls.append(spec.model)

@@ -43,6 +43,25 @@ RUNNER = "run_engine.py"
 HOST_ENV = "host_env.py"
 
 
+#: The bundle README's requirements, for FMUs that run in the host's Python or carry their own.
+ORDINARY_REQUIREMENTS = """The FMUs run Python code: in a Python host (libcosimpy, ecospy, FMPy) in that interpreter,
+Python 3.11, 3.12 or 3.13 with numpy >= 2.0 (and scipy >= 1.13 for the compensator); in a C or
+C++ host in an installed Python of those versions that the FMU finds itself (below). If
+something is missing, the FMU's log says what at fmi2Instantiate."""
+STANDALONE_REQUIREMENTS = """Standalone FMUs: each carries the Python interpreter and the packages it runs with, and runs on
+Linux x86-64 where no Python is installed: in a C or C++ host it starts the interpreter it
+carries; in a Python host of the same Python version it runs in the host's interpreter (with
+the packages it carries where the host lacks them); in a Python host of another version it
+refuses at fmi2Instantiate and says why."""
+
+
+def carries_python(fmu: Path) -> bool:
+    """True for a standalone FMU (it carries an interpreter: ``triwheel build --standalone``)."""
+    import zipfile
+    with zipfile.ZipFile(fmu) as z:
+        return any(n.startswith("binaries/linux64/python/lib/libpython") for n in z.namelist())
+
+
 @dataclass
 class Bundle:
     """Paths of what :func:`export_bundle` wrote."""
@@ -149,7 +168,11 @@ def _readme(system: System, ssp_name: str, fmus: dict, exact_rates: bool) -> str
                 "sample at their own period (their `sample_period` parameter) and hold their outputs "
                 "in between, so an engine adds one base step of delay, not one of their periods.")
     plant = min(system.components, key=lambda c: c.step_size)     # the FMPy example: the fastest FMU
+    from .compare import steering_time_constant
+    standalone = all(carries_python(Path(p)) for p in fmus.values())
     return template.substitute(
+        tau_ms=f"{steering_time_constant(system) * 1e3:.3g}",
+        requirements=STANDALONE_REQUIREMENTS if standalone else ORDINARY_REQUIREMENTS,
         name=system.name, ssp=ssp_name, base_step=repr(system.base_step),
         stop=repr(system.stop_time) if system.stop_time is not None else "(none)", rates=rates,
         rates_note=note, plant_fmu=f"fmus/{Path(fmus[plant.name]).name}", plant_step=repr(plant.step_size))
