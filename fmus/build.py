@@ -51,7 +51,7 @@ def _sources():
     own = ["__init__.py", "glue.py", "variables.py", "front_contract.py", "requirements.py", "build.py",
            "front.py"] + [f.script for f in FMUS]
     files += sorted(_HERE / name for name in own)
-    files += [front.SOURCE, front.LOADER_SOURCE]
+    files += [front.SOURCE, front.LOADER_SOURCE, front.SERVER_SOURCE, front.SOURCE.with_name("fmi2_remote.h")]
     return comp, files
 
 

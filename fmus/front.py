@@ -28,6 +28,10 @@ SOURCE = Path(__file__).resolve().parent / "front" / "fmi2_front.c"
 LOADER_SOURCE = SOURCE.with_name("fmi2_loader.c")
 #: The front is renamed to <id> + this (the loader loads it from beside itself).
 FRONT_SUFFIX = "_front.so"
+#: A standalone FMU's server (``binaries/linux64/fmi2_server``): runs an instance out of process
+#: for a host whose Python is another version than the carried one.
+SERVER_SOURCE = SOURCE.with_name("fmi2_server.c")
+SERVER_NAME = "fmi2_server"
 #: Set to 1 to build FMUs with pythonfmu's library alone (for comparison, or a host that needs it).
 DISABLE_VARIABLE = "TRIWHEEL_NO_FMI_FRONT"
 #: pythonfmu's library is renamed to <id> + this (the front loads it from beside itself).
@@ -88,10 +92,16 @@ def compile_loader(out: Path) -> None:
     if '"' in libpython or "\\" in libpython:
         libpython = ""
     minors = "{" + ", ".join(map(str, PYTHON_MINORS)) + "}"
-    cmd = [_cc(), "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-Wall", f"-I{_fmi_headers()}",
-           f'-DBUILD_LIBPYTHON="{libpython}"', f"-DPYTHON_MINORS={minors}", str(LOADER_SOURCE), "-o", str(out),
-           "-ldl", "-lpthread"]
+    cmd = [_cc(), "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wno-format-truncation",
+           f"-I{_fmi_headers()}", f'-DBUILD_LIBPYTHON="{libpython}"', f"-DPYTHON_MINORS={minors}",
+           str(LOADER_SOURCE), "-o", str(out), "-ldl", "-lpthread"]
     _run_compiler(cmd, LOADER_SOURCE)
+
+
+def compile_server(out: Path) -> None:
+    """Compile a standalone FMU's server (an executable) into ``out``."""
+    cmd = [_cc(), "-O2", "-Wall", f"-I{_fmi_headers()}", str(SERVER_SOURCE), "-o", str(out), "-ldl"]
+    _run_compiler(cmd, SERVER_SOURCE)
 
 
 def _run_compiler(cmd: list, source: Path) -> None:

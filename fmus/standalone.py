@@ -9,13 +9,16 @@ libpython: pyenv's, Debian's ``libpython3.X``):
 - ``resources/python3.X/``: the packages the FMU imports (numpy; scipy for the compensator), each
   pruned to the subpackages a run of that FMU imports (:func:`imported_modules`, measured in a
   child process that runs the ordinary FMU) and without tests, headers and type stubs;
+- ``binaries/linux64/fmi2_server`` (``front/fmi2_server.c``): runs an instance in a process of its
+  own, with the carried interpreter, for a host whose Python is another version;
 - ``.pyc`` files for all of that (unchecked hashes, so they are used as shipped: a host such as
   fmusim unzips the FMU anew each run, and compiling at run time would cost ~0.7 s each time).
 
 The FMU's loader (``front/fmi2_loader.c``) starts the carried interpreter where no Python runs in
 the process; in a Python host of the same version the FMU runs in the host's Python, which finds
 the carried packages on ``resources/python3.X`` if it lacks its own (the slave script adds that
-folder, appended, so a host's own numpy wins). The model description is the ordinary FMU's.
+folder, appended, so a host's own numpy wins); in a Python host of another version each instance
+runs out of process (the server). The model description is the ordinary FMU's.
 """
 
 import compileall
@@ -199,6 +202,7 @@ def make_standalone(fmu: Path, out: Path, model: str) -> Path:
         with zipfile.ZipFile(fmu) as z:
             z.extractall(tmp)
         _stage_python(tmp / "binaries" / front.PLATFORM / "python")
+        front.compile_server(tmp / "binaries" / front.PLATFORM / front.SERVER_NAME)
         _stage_packages(tmp / "resources" / tag, model, modules)
         _compile(tmp / "binaries" / front.PLATFORM / "python" / "lib")
         _compile(tmp / "resources")

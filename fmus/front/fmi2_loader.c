@@ -21,6 +21,10 @@
 #define _GNU_SOURCE
 #include <dirent.h>
 #include <dlfcn.h>
+#include <signal.h>
+#include <spawn.h>
+#include <stdarg.h>
+#include <sys/wait.h>
 #include <limits.h>
 #include <pthread.h>
 #include <stdio.h>
@@ -30,6 +34,7 @@
 #include <unistd.h>
 
 #include "fmi2Functions.h"
+#include "fmi2_remote.h"
 
 /* set by the build (fmus/front.py) */
 #ifndef BUILD_LIBPYTHON
@@ -40,6 +45,7 @@
 #endif
 #define FRONT_SUFFIX "_front.so"
 #define CARRIED "python"              /* a standalone FMU's interpreter, beside this file */
+#define SERVER "fmi2_server"          /* a standalone FMU's server (fmi2_server.c), beside this file */
 
 #define FMI2_FUNCTIONS(X) \
     X(SetDebugLogging) X(Instantiate) X(FreeInstance) X(SetupExperiment) X(EnterInitializationMode) \
@@ -341,6 +347,425 @@ static int load_installed(void)
     return -1;
 }
 
+/* -- out of process: a standalone FMU in a host of another Python --------------------------- */
+/* Each instance runs in a server process of its own (fmi2_server.c) with the interpreter the FMU
+ * carries; every call is a round trip over a socket (fmi2_remote.h), the FMU's messages come back
+ * during the call and go to the host's logger as data. */
+static char loader_path[PATH_MAX], server_path[PATH_MAX + 16];
+extern char** environ;
+
+typedef struct {
+    int fd;
+    pid_t pid;
+    int dead;
+    fmi2CallbackLogger logger;
+    fmi2ComponentEnvironment env;
+    char name[256];
+    Buf out, in;
+    char* strings;                    /* fmi2GetString's answers, valid until the next call */
+    uint64_t states[64];              /* the FMU states handed out (server-side pointers) */
+    int n_states;
+} Remote;
+
+static void remote_say(Remote* r, fmi2Status status, const char* category, const char* message)
+{
+    if (r->logger)
+        r->logger(r->env, r->name, status, category, "%s", message);
+}
+
+/* Send the request in r->out as function fn; pass on log frames; the result's status (r->in is
+ * then after it), or fmi2Fatal when the server is gone. */
+static fmi2Status rcall(Remote* r, int32_t fn)
+{
+    if (r->dead)
+        return fmi2Fatal;
+    if (send_frame(r->fd, fn, &r->out) == 0) {
+        for (;;) {
+            int32_t kind;
+            if (recv_frame(r->fd, &kind, &r->in))
+                break;
+            if (kind == FRAME_RESULT) {
+                int32_t status = get_i32(&r->in);
+                buf_reset(&r->out);
+                return r->in.bad ? fmi2Fatal : (fmi2Status)status;
+            }
+            int32_t status = get_i32(&r->in);
+            const char* category = get_str(&r->in);
+            const char* message = get_str(&r->in);
+            remote_say(r, (fmi2Status)status, category, message);
+        }
+    }
+    r->dead = 1;
+    remote_say(r, fmi2Fatal, "logStatusFatal", "the FMU's server process (out of process: the host runs another "
+               "Python) ended or cannot be reached");
+    buf_reset(&r->out);
+    return fmi2Fatal;
+}
+
+static void remote_end(Remote* r)
+{
+    if (r->fd >= 0)
+        close(r->fd);
+    if (r->pid > 0)
+        waitpid(r->pid, NULL, 0);
+    free(r->out.data);
+    free(r->in.data);
+    free(r->strings);
+    free(r);
+}
+
+/* The host's environment for the server, less what would give it the host's Python. */
+static char** server_environment(void)
+{
+    size_t n = 0;
+    while (environ && environ[n])
+        n++;
+    char** env = calloc(n + 1, sizeof *env);
+    size_t k = 0;
+    for (size_t i = 0; env && i < n; i++)
+        if (strncmp(environ[i], "LD_PRELOAD=", 11) && strncmp(environ[i], "PYTHONHOME=", 11) &&
+            strncmp(environ[i], "PYTHONPATH=", 11))
+            env[k++] = environ[i];
+    return env;
+}
+
+static fmi2Component remote_instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String uri,
+                                        const fmi2CallbackFunctions* functions, fmi2Boolean visible,
+                                        fmi2Boolean logging)
+{
+    Remote* r = calloc(1, sizeof *r);
+    if (!r)
+        return NULL;
+    r->fd = -1;
+    if (functions) {
+        r->logger = functions->logger;
+        r->env = functions->componentEnvironment;
+    }
+    snprintf(r->name, sizeof r->name, "%s", name ? name : "");
+    if (access(server_path, X_OK) != 0)
+        chmod(server_path, 0755);     /* an FMU extracted by a tool that drops the permissions */
+    int sv[2];
+    if (socketpair(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0, sv) != 0) {
+        remote_say(r, fmi2Fatal, "logStatusFatal", "cannot make a socket for the FMU's server process");
+        remote_end(r);
+        return NULL;
+    }
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_adddup2(&actions, sv[1], REMOTE_FD);
+    char* argv[] = {server_path, loader_path, NULL};
+    char** env = server_environment();
+    int rc = env ? posix_spawn(&r->pid, server_path, &actions, NULL, argv, env) : -1;
+    posix_spawn_file_actions_destroy(&actions);
+    free(env);
+    close(sv[1]);
+    r->fd = sv[0];
+    if (rc != 0) {
+        char text[PATH_MAX + 100];
+        snprintf(text, sizeof text, "cannot start the FMU's server process %s (%s)", server_path, strerror(rc));
+        remote_say(r, fmi2Fatal, "logStatusFatal", text);
+        r->pid = 0;
+        remote_end(r);
+        return NULL;
+    }
+    put_str(&r->out, name);
+    put_str(&r->out, guid);
+    put_str(&r->out, uri);
+    put_i32(&r->out, type);
+    put_i32(&r->out, visible);
+    put_i32(&r->out, logging);
+    if (rcall(r, R_INSTANTIATE) > fmi2Warning) {
+        remote_end(r);
+        return NULL;
+    }
+    return r;
+}
+
+#define R(c) ((Remote*)(c))
+
+static void remote_free_instance(fmi2Component c)
+{
+    rcall(R(c), R_FREE_INSTANCE);
+    remote_end(R(c));
+}
+
+static fmi2Status remote_set_debug_logging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[])
+{
+    put_i32(&R(c)->out, on);
+    put_u64(&R(c)->out, cat ? n : 0);
+    for (size_t i = 0; cat && i < n; i++)
+        put_str(&R(c)->out, cat[i]);
+    return rcall(R(c), R_SET_DEBUG_LOGGING);
+}
+
+static fmi2Status remote_setup(fmi2Component c, fmi2Boolean tol_def, fmi2Real tol, fmi2Real start,
+                               fmi2Boolean stop_def, fmi2Real stop)
+{
+    put_i32(&R(c)->out, tol_def);
+    put_f64(&R(c)->out, tol);
+    put_f64(&R(c)->out, start);
+    put_i32(&R(c)->out, stop_def);
+    put_f64(&R(c)->out, stop);
+    return rcall(R(c), R_SETUP_EXPERIMENT);
+}
+
+#define REMOTE_PLAIN(fn, id) \
+    static fmi2Status fn(fmi2Component c) { return rcall(R(c), id); }
+REMOTE_PLAIN(remote_enter, R_ENTER_INIT)
+REMOTE_PLAIN(remote_exit, R_EXIT_INIT)
+REMOTE_PLAIN(remote_terminate, R_TERMINATE)
+REMOTE_PLAIN(remote_reset, R_RESET)
+REMOTE_PLAIN(remote_cancel, R_CANCEL_STEP)
+
+static fmi2Status remote_do_step(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_set)
+{
+    put_f64(&R(c)->out, t);
+    put_f64(&R(c)->out, h);
+    put_i32(&R(c)->out, no_set);
+    return rcall(R(c), R_DO_STEP);
+}
+
+/* get/set of n values of one size: the value references, then (set) the values; (get) the answer */
+static fmi2Status remote_values(fmi2Component c, int32_t fn, const fmi2ValueReference vr[], size_t n, void* values,
+                                size_t size)
+{
+    Remote* r = R(c);
+    put_u64(&r->out, n);
+    buf_put(&r->out, vr, n * sizeof *vr);
+    if (fn >= R_SET_REAL && fn != R_SET_STRING)
+        buf_put(&r->out, values, n * size);
+    if (fn == R_SET_STRING)
+        for (size_t i = 0; i < n; i++)
+            put_str(&r->out, ((const fmi2String*)values)[i]);
+    fmi2Status s = rcall(r, fn);
+    if (fn < R_SET_REAL && s <= fmi2Warning) {
+        if (fn == R_GET_STRING) {
+            free(r->strings);
+            size_t left = r->in.len - r->in.at;
+            r->strings = malloc(left ? left : 1);
+            if (!r->strings)
+                return fmi2Error;
+            memcpy(r->strings, r->in.data + r->in.at, left);
+            const char* at = r->strings;
+            for (size_t i = 0; i < n; i++) {
+                ((fmi2String*)values)[i] = at;
+                at += strlen(at) + 1;
+            }
+        } else {
+            const void* p = buf_get(&r->in, n * size);
+            if (!p)
+                return fmi2Error;
+            memcpy(values, p, n * size);
+        }
+    }
+    return s;
+}
+
+#define REMOTE_VALUES(fn, id, T, CONST) \
+    static fmi2Status fn(fmi2Component c, const fmi2ValueReference vr[], size_t n, CONST T v[]) \
+    { return remote_values(c, id, vr, n, (void*)v, sizeof(T)); }
+REMOTE_VALUES(remote_get_real, R_GET_REAL, fmi2Real, )
+REMOTE_VALUES(remote_get_integer, R_GET_INTEGER, fmi2Integer, )
+REMOTE_VALUES(remote_get_boolean, R_GET_BOOLEAN, fmi2Boolean, )
+REMOTE_VALUES(remote_get_string, R_GET_STRING, fmi2String, )
+REMOTE_VALUES(remote_set_real, R_SET_REAL, fmi2Real, const)
+REMOTE_VALUES(remote_set_integer, R_SET_INTEGER, fmi2Integer, const)
+REMOTE_VALUES(remote_set_boolean, R_SET_BOOLEAN, fmi2Boolean, const)
+REMOTE_VALUES(remote_set_string, R_SET_STRING, fmi2String, const)
+
+#define REMOTE_STATUS(fn, id, T, GET) \
+    static fmi2Status fn(fmi2Component c, const fmi2StatusKind kind, T* v) \
+    { \
+        put_i32(&R(c)->out, kind); \
+        fmi2Status s = rcall(R(c), id); \
+        if (s <= fmi2Warning) \
+            *v = (T)GET(&R(c)->in); \
+        return s; \
+    }
+REMOTE_STATUS(remote_get_status, R_GET_STATUS, fmi2Status, get_i32)
+REMOTE_STATUS(remote_get_real_status, R_GET_REAL_STATUS, fmi2Real, get_f64)
+REMOTE_STATUS(remote_get_integer_status, R_GET_INTEGER_STATUS, fmi2Integer, get_i32)
+REMOTE_STATUS(remote_get_boolean_status, R_GET_BOOLEAN_STATUS, fmi2Boolean, get_i32)
+
+static fmi2Status remote_get_string_status(fmi2Component c, const fmi2StatusKind kind, fmi2String* v)
+{
+    (void)kind;
+    *v = "";
+    remote_say(R(c), fmi2Error, "logStatusError", "fmi2GetStringStatus: no string status (FMI 2.0: only "
+               "fmi2PendingStatus, which this FMU never is)");
+    return fmi2Discard;
+}
+
+/* FMU states: the server's pointers, known to this side so that a state given where its address
+ * belongs is refused rather than read (the server's front checks everything else) */
+static int remote_state_at(Remote* r, uint64_t s)
+{
+    for (int i = 0; s && i < r->n_states; i++)
+        if (r->states[i] == s)
+            return i;
+    return -1;
+}
+
+static void remote_keep_state(Remote* r, uint64_t s)
+{
+    if (s && remote_state_at(r, s) < 0 && r->n_states < (int)(sizeof r->states / sizeof r->states[0]))
+        r->states[r->n_states++] = s;
+}
+
+static void remote_drop_state(Remote* r, uint64_t s)
+{
+    int i = remote_state_at(r, s);
+    if (i >= 0)
+        r->states[i] = r->states[--r->n_states];
+}
+
+static fmi2Status remote_get_state(fmi2Component c, fmi2FMUstate* state)
+{
+    if (!state)
+        return fmi2Error;
+    uint64_t before = (uint64_t)(uintptr_t)*state;
+    put_u64(&R(c)->out, remote_state_at(R(c), before) >= 0 ? before : 0);
+    fmi2Status s = rcall(R(c), R_GET_STATE);
+    if (s <= fmi2Warning) {
+        uint64_t token = get_u64(&R(c)->in);
+        if (token != before)
+            remote_drop_state(R(c), before);
+        remote_keep_state(R(c), token);
+        *state = (fmi2FMUstate)(uintptr_t)token;
+    }
+    return s;
+}
+
+static fmi2Status remote_set_state(fmi2Component c, fmi2FMUstate state)
+{
+    put_u64(&R(c)->out, (uint64_t)(uintptr_t)state);
+    return rcall(R(c), R_SET_STATE);
+}
+
+static fmi2Status remote_free_state(fmi2Component c, fmi2FMUstate* state)
+{
+    if (!state || remote_state_at(R(c), (uint64_t)(uintptr_t)state) >= 0) {
+        remote_say(R(c), fmi2Error, "logStatusError", "fmi2FreeFMUstate needs the address of a state (FMI 2.0: "
+                   "fmi2FMUstate*), and was given NULL or the state itself");
+        return fmi2Error;
+    }
+    uint64_t token = (uint64_t)(uintptr_t)*state;
+    put_u64(&R(c)->out, token);
+    fmi2Status s = rcall(R(c), R_FREE_STATE);
+    if (s <= fmi2Warning) {
+        remote_drop_state(R(c), token);
+        *state = NULL;
+    }
+    return s;
+}
+
+static fmi2Status remote_state_size(fmi2Component c, fmi2FMUstate state, size_t* n)
+{
+    put_u64(&R(c)->out, (uint64_t)(uintptr_t)state);
+    fmi2Status s = rcall(R(c), R_STATE_SIZE);
+    if (s <= fmi2Warning)
+        *n = (size_t)get_u64(&R(c)->in);
+    return s;
+}
+
+static fmi2Status remote_serialize(fmi2Component c, fmi2FMUstate state, fmi2Byte b[], size_t n)
+{
+    put_u64(&R(c)->out, (uint64_t)(uintptr_t)state);
+    put_u64(&R(c)->out, n);
+    fmi2Status s = rcall(R(c), R_SERIALIZE_STATE);
+    if (s <= fmi2Warning) {
+        const void* p = buf_get(&R(c)->in, n);
+        if (!p)
+            return fmi2Error;
+        memcpy(b, p, n);
+    }
+    return s;
+}
+
+static fmi2Status remote_deserialize(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate* state)
+{
+    if (!state)
+        return fmi2Error;
+    put_u64(&R(c)->out, n);
+    buf_put(&R(c)->out, b, n);
+    fmi2Status s = rcall(R(c), R_DESERIALIZE_STATE);
+    if (s <= fmi2Warning) {
+        *state = (fmi2FMUstate)(uintptr_t)get_u64(&R(c)->in);
+        remote_keep_state(R(c), (uint64_t)(uintptr_t)*state);
+    }
+    return s;
+}
+
+static fmi2Status remote_not_here(fmi2Component c, const char* fn)
+{
+    char text[200];
+    snprintf(text, sizeof text, "%s: not available out of process (the FMU does not declare it)", fn);
+    remote_say(R(c), fmi2Error, "logStatusError", text);
+    return fmi2Error;
+}
+
+static fmi2Status remote_directional(fmi2Component c, const fmi2ValueReference u[], size_t nu,
+                                     const fmi2ValueReference z[], size_t nz, const fmi2Real du[], fmi2Real dz[])
+{
+    (void)u, (void)nu, (void)z, (void)nz, (void)du, (void)dz;
+    return remote_not_here(c, "fmi2GetDirectionalDerivative");
+}
+
+static fmi2Status remote_input_derivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                           const fmi2Integer order[], const fmi2Real v[])
+{
+    (void)vr, (void)n, (void)order, (void)v;
+    return remote_not_here(c, "fmi2SetRealInputDerivatives");
+}
+
+static fmi2Status remote_output_derivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                            const fmi2Integer order[], fmi2Real v[])
+{
+    (void)vr, (void)n, (void)order, (void)v;
+    return remote_not_here(c, "fmi2GetRealOutputDerivatives");
+}
+
+/* Every call of this FMU goes out of process (the server beside this file). */
+static void go_remote(const char* self, const char* dir, int carried_minor, const char* running)
+{
+    snprintf(loader_path, sizeof loader_path, "%s", self);
+    snprintf(server_path, sizeof server_path, "%s/" SERVER, dir);
+    front.SetDebugLogging = remote_set_debug_logging;
+    front.Instantiate = remote_instantiate;
+    front.FreeInstance = remote_free_instance;
+    front.SetupExperiment = remote_setup;
+    front.EnterInitializationMode = remote_enter;
+    front.ExitInitializationMode = remote_exit;
+    front.Terminate = remote_terminate;
+    front.Reset = remote_reset;
+    front.GetReal = remote_get_real;
+    front.GetInteger = remote_get_integer;
+    front.GetBoolean = remote_get_boolean;
+    front.GetString = remote_get_string;
+    front.SetReal = remote_set_real;
+    front.SetInteger = remote_set_integer;
+    front.SetBoolean = remote_set_boolean;
+    front.SetString = remote_set_string;
+    front.GetFMUstate = remote_get_state;
+    front.SetFMUstate = remote_set_state;
+    front.FreeFMUstate = remote_free_state;
+    front.SerializedFMUstateSize = remote_state_size;
+    front.SerializeFMUstate = remote_serialize;
+    front.DeSerializeFMUstate = remote_deserialize;
+    front.GetDirectionalDerivative = remote_directional;
+    front.SetRealInputDerivatives = remote_input_derivatives;
+    front.GetRealOutputDerivatives = remote_output_derivatives;
+    front.DoStep = remote_do_step;
+    front.CancelStep = remote_cancel;
+    front.GetStatus = remote_get_status;
+    front.GetRealStatus = remote_get_real_status;
+    front.GetIntegerStatus = remote_get_integer_status;
+    front.GetBooleanStatus = remote_get_boolean_status;
+    front.GetStringStatus = remote_get_string_status;
+    snprintf(front.python, sizeof front.python, "the carried Python 3.%d in a process of its own (the host runs "
+             "Python %.*s)", carried_minor, version_length(running), running);
+}
+
 /* -- loading the front ---------------------------------------------------------------------- */
 static void load_front(void)
 {
@@ -367,6 +792,12 @@ static void load_front(void)
     const char* running = running_python();
     if (running) {
         if (carried_minor >= 0 && minor_of(running) != carried_minor) {
+            char server[PATH_MAX + 16];
+            snprintf(server, sizeof server, "%s/" SERVER, dir);
+            if (is_file(server)) {
+                go_remote(self, dir, carried_minor, running);
+                return;
+            }
             snprintf(front.error, sizeof front.error, "this standalone FMU carries Python 3.%d and its packages, "
                      "but the host process runs Python %.*s, and two versions cannot share a process: run it "
                      "in a host of Python 3.%d, or in a C/C++ host (which then loads the carried one), or use "

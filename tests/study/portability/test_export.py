@@ -48,6 +48,32 @@ def test_ssp_reads_back_as_the_exported_system(soft_bundle):
                      r'<ssv:Parameter name="K_s2">\s*<ssv:Real value="5.0"', ssd)
 
 
+def test_ssd_of_the_default_bundle_suits_omsimulator_too(fmu_dir, tmp_path):
+    """At the base step (the default export) no component carries an annotation (OMSimulator's command
+    line refuses any), the system carries OMSimulator's fixed-step master at the base step beside the
+    OSP algorithm, and the file reads back with every component at the base step."""
+    from triwheel.study.section_v.scenario import section_v_system, with_built_fmus
+    bundle = export_bundle(with_built_fmus(section_v_system(), fmu_dir), tmp_path / "bundle")
+    with zipfile.ZipFile(bundle.ssp) as zf:
+        root = ET.fromstring(zf.read("SystemStructure.ssd"))
+    assert root.findall(".//ssd:Component/ssd:Annotations", NS) == []
+    master = root.find("ssd:System/ssd:Annotations/ssc:Annotation[@type='org.openmodelica']/oms:Annotations/"
+                       "oms:SimulationInformation/oms:FixedStepMaster", NS)
+    assert master is not None and master.get("stepSize") == "0.001" and master.get("description") == "oms-ma"
+    assert root.find("ssd:DefaultExperiment", NS).get("stopTime") == "45.0"
+    system, _ = read_system(bundle.ssp)
+    assert [c.step_size for c in system.components] == [0.001] * 3 and system.base_step == 0.001
+    readme = bundle.readme.read_text()
+    assert "## The communication step: 0.001 s" in readme and "I_m / K_s2 = 9 ms" in readme
+
+
+def test_each_fmu_documents_the_communication_step(fmu_dir):
+    for model in ("Plant", "DynamicController", "KinematicCompensator"):
+        with zipfile.ZipFile(fmu_dir / f"{model}.fmu") as zf:
+            page = zf.read("documentation/index.html").decode()
+        assert "Communicate every 1 ms" in page and "I_m / K_s2 = 9 ms" in page and "10 ms or more" in page
+
+
 def test_osp_system_structure_has_the_same_system(soft_bundle):
     root = ET.parse(soft_bundle.osp).getroot()
     ns = {"o": OSP_NS}

@@ -124,34 +124,51 @@ def _with_sources(system, sources: dict):
     return replace(system, components=tuple(replace(c, source=sources[c.name]) for c in system.components))
 
 
-def test_a_standalone_fmu_in_a_python_host_of_another_version_says_why(standalone_dir, tmp_path):
-    """pyenv's 3.12/3.13 without triwheel: the FMU's loader refuses (two Pythons in one process are not
-    safe) with the reason, at fmi2Instantiate, logging off."""
-    others = sorted(Path(sys.base_prefix).parent.glob("3.1[23]*/bin/python3"))
+def _pythons() -> list:
+    """Every other Python here to be a host (pyenv's versions, Debian's), with its version."""
+    found = sorted(Path(sys.base_prefix).parent.glob("3.*/bin/python3")) + [Path("/usr/bin/python3")]
+    out = []
+    for python in found:
+        probe = subprocess.run([str(python), "-c", "import sys; print('%d.%d' % sys.version_info[:2])"],
+                               capture_output=True, text=True)
+        if probe.returncode == 0 and python.resolve() != Path(sys.executable).resolve():
+            out.append((probe.stdout.strip(), str(python)))
+    return out
+
+
+@pytest.mark.parametrize("model", ["Plant", "KinematicCompensator"])
+def test_a_standalone_fmu_runs_in_a_python_host_of_any_version_with_the_same_numbers(standalone_dir, fmu_dir,
+                                                                                      host_exe, tmp_path, model):
+    """Hosts of Python 3.9 to 3.13 (a ctypes host, as FMPy's FMU2Slave calls an FMU), with or without
+    numpy: another version than the carried 3.11 runs the FMU out of process, Debian's 3.11 without
+    numpy in process with the packages the FMU carries. The numbers are the ordinary FMU's in the C
+    host (%.17g: bit for bit)."""
+    hosts = [(v, py) for v, py in _pythons() if v.startswith("3.") and int(v.split(".")[1]) >= 9]
+    if len({v for v, _ in hosts}) < 2:
+        pytest.skip("fewer than two other Python versions here (pyenv) to be hosts")
+    expected = _run_alone(host_exe, fmu_dir / f"{model}.fmu", tmp_path / "o", _outside)
+    assert expected.returncode == 0, expected.stderr
+    fmu = standalone_dir / f"{model}.fmu"
+    args = generic_host.fmu_arguments(fmu, generic_host.extract(fmu, tmp_path / "s"))
+    runs = {}
+    for version, python in hosts:
+        proc = subprocess.run([python, str(CTYPES_HOST), *args], capture_output=True, text=True, timeout=300,
+                              env=dict(e.split("=", 1) for e in no_python_view.environment()))
+        runs[f"{version} {python}"] = proc.returncode, proc.stdout, proc.stderr[-300:]
+    assert {k: v[:2] for k, v in runs.items()} == {k: (0, expected.stdout) for k in runs}, runs
+
+
+def test_out_of_process_the_fmus_messages_reach_the_host(standalone_dir, tmp_path):
+    """A wrong GUID, in a Python 3.12/3.13 host: the refusal, logged in the server process, is in the host's log."""
+    others = [py for v, py in _pythons() if v in ("3.12", "3.13")]
     if not others:
         pytest.skip("no Python 3.12 or 3.13 here (pyenv) to be the host")
-    folder = generic_host.extract(standalone_dir / "Plant.fmu", tmp_path / "Plant")
-    from fmpy import read_model_description
-    guid = read_model_description(str(standalone_dir / "Plant.fmu")).guid
-    code = _CTYPES_HOST.format(lib=folder / "binaries/linux64/Plant.so", guid=guid, uri=(folder / "resources").as_uri())
-    proc = subprocess.run([str(others[-1]), "-c", code], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
-    assert "NULL" in proc.stdout
-    assert "this standalone FMU carries Python 3.11 and its packages, but the host process runs Python 3.1" in proc.stdout
+    fmu = standalone_dir / "Plant.fmu"
+    args = generic_host.fmu_arguments(fmu, generic_host.extract(fmu, tmp_path / "Plant"))
+    args[1] = "{00000000-0000-0000-0000-000000000000}"
+    proc = subprocess.run([others[0], str(CTYPES_HOST), *args], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 5
+    assert "fmi2Instantiate was given the GUID {00000000-0000-0000-0000-000000000000}" in proc.stderr
 
 
-#: A Python host in ctypes (as FMPy's FMU2Slave calls an FMU), logging off; prints what was logged.
-_CTYPES_HOST = r'''
-import ctypes
-lib = ctypes.CDLL("{lib}")
-LOGGER = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p,
-                          ctypes.c_char_p)
-logger = LOGGER(lambda env, name, status, category, fmt, arg: print(status, (arg or b"").decode()))
-class Callbacks(ctypes.Structure):
-    _fields_ = [("logger", LOGGER), ("allocate", ctypes.c_void_p), ("free", ctypes.c_void_p),
-                ("step_finished", ctypes.c_void_p), ("env", ctypes.c_void_p)]
-callbacks = Callbacks(logger, None, None, None, None)
-lib.fmi2Instantiate.restype = ctypes.c_void_p
-c = lib.fmi2Instantiate(b"host", 1, b"{guid}", b"{uri}", ctypes.byref(callbacks), 0, 0)
-print("NULL" if not c else "instance")
-'''
+CTYPES_HOST = Path(__file__).with_name("ctypes_host.py")
