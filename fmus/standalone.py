@@ -6,9 +6,11 @@ libpython: pyenv's, Debian's ``libpython3.X``):
 - ``binaries/linux64/python/lib/libpython3.X.so.1.0`` (debug symbols stripped) and the standard
   library under ``binaries/linux64/python/lib/python3.X/``, less what an FMU never runs
   (:data:`STDLIB_LEFT_OUT`: tests, GUI toolkits, installers, C headers, test extensions);
-- ``resources/python3.X/``: the packages the FMU imports (numpy; scipy for the compensator), each
-  pruned to the subpackages a run of that FMU imports (:func:`imported_modules`, measured in a
-  child process that runs the ordinary FMU) and without tests, headers and type stubs;
+- ``resources/python3.X/``: the packages the FMU imports (numpy; scipy for the compensator), without
+  tests, headers and type stubs; a package only one FMU carries (scipy) also pruned to the
+  subpackages and extension modules a run of that FMU imports (:func:`imported_modules`, measured
+  in a child process that runs the ordinary FMU). numpy is not pruned so: several FMUs in one
+  process share the first one's copy, which must serve them all;
 - ``binaries/linux64/fmi2_server`` (``front/fmi2_server.c``): runs an instance in a process of its
   own, with the carried interpreter, for a host whose Python is another version;
 - ``.pyc`` files for all of that (unchecked hashes, so they are used as shipped: a host such as
@@ -122,15 +124,16 @@ def _stdlib_skip(rel: Path, is_dir: bool) -> bool:
     return not is_dir and rel.suffix in (".pyc", ".exe", ".a")
 
 
-def _package_skip(keep: set | None, extensions: set):
+def _package_skip(keep: set | None, extensions: set | None):
     """Skip rule for a package folder: only the subpackages in ``keep`` (None: all) and of the extension
-    modules only those in ``extensions`` (paths relative to the package folder); no tests, no headers."""
+    modules only those in ``extensions`` (paths relative to the package folder; None: all); no tests,
+    no headers."""
     def skip(rel: Path, is_dir: bool) -> bool:
         if rel.name in PACKAGE_LEFT_OUT:
             return True
         if not is_dir and (rel.suffix in NEVER_READ or rel.suffix == ".pyc"):
             return True
-        if not is_dir and rel.suffix == ".so":
+        if not is_dir and rel.suffix == ".so" and extensions is not None:
             return rel.as_posix() not in extensions
         if keep is not None and len(rel.parts) == 1 and is_dir:
             return rel.name not in keep
@@ -167,9 +170,13 @@ def _stage_packages(folder: Path, model: str, imported: dict) -> list:
     staged = []
     for name in requirements.NEEDS[model]:
         src = _package_dir(name)
-        keep = _kept_subpackages(name, imported["modules"]) if name == "scipy" else None
+        # a package that several FMUs carry (numpy) is imported once per process, from the first FMU's
+        # copy, which must then serve every FMU: only a package that one FMU alone carries is pruned to
+        # what its run imports
+        alone = sum(name in needs for needs in requirements.NEEDS.values()) == 1
+        keep = _kept_subpackages(name, imported["modules"]) if alone else None
         extensions = {Path(f).resolve().relative_to(src).as_posix() for f in imported["extensions"]
-                      if Path(f).resolve().is_relative_to(src)}
+                      if Path(f).resolve().is_relative_to(src)} if alone else None
         _copy_tree(src, folder / name, _package_skip(keep, extensions))
         staged.append(name)
         for info in sorted(src.parent.glob(f"{name}-*.dist-info")):     # its version and its licenses

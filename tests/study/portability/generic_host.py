@@ -113,8 +113,9 @@ def system_arguments(system, folders: dict, t_end: float, every: int = 1) -> lis
     ticks = round((t_end - system.start_time) / system.base_step)
     args = ["--generic", "--system", str(ticks), repr(system.base_step), str(every)]
     for conn in system.connections:
-        args += ["--connect", str(names.index(conn.start_component)), str(vr[conn.start_component][conn.start_variable]),
-                 str(names.index(conn.end_component)), str(vr[conn.end_component][conn.end_variable])]
+        start, end = conn.start_component, conn.end_component
+        args += ["--connect", str(names.index(start)), str(vr[start][conn.start_variable]),
+                 str(names.index(end)), str(vr[end][conn.end_variable])]
     for c in system.components:
         md, folder = mds[c.name], folders[c.name]
         params = [(vr[c.name][k], float(v)) for k, v in c.parameters.items()]
