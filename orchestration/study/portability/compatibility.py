@@ -35,8 +35,9 @@ T_END = 5.0
 #: The relative tolerance written into the .opt files (the FMUs are fixed-step: it is not used).
 REL_TOL = 1e-4
 MODELS = ("KinematicCompensator", "DynamicController", "Plant")
-#: Base steps between the rows of the system's reference (10 ms: 500 rows; the band is 1000 samples).
-SYSTEM_RECORD_STEPS = 10
+#: Base steps between the rows of the system's reference (every base step: with a coarser one
+#: fast signals such as tau leave the band between its rows).
+SYSTEM_RECORD_STEPS = 1
 
 
 def _csv(path: Path, names: list, rows) -> None:
@@ -78,7 +79,8 @@ def reference_files(fmu_dir: Path, out: Path, t_end: float = T_END) -> dict:
         for n in outputs:
             v = data[f"{c.name}.{n}"][rows]
             # the master shows such an output at t_k as computed from the inputs at t_k; an importer that
-            # replays the inputs (FMI co-simulation) reads it after the step from t_k, at t_k+1
+            # replays the inputs (FMI co-simulation) reads it after the step from t_k, at t_k+1 (then
+            # evaluated at the new instant with the inputs of t_k: close to, not equal to, this value)
             values.append(np.concatenate([v[:1], v[:-1]]) if n in direct else v)
         _csv(folder / f"{c.name}_ref.csv", ["time", *outputs], np.column_stack([t[rows], *values]))
         (folder / f"{c.name}_ref.opt").write_text(f"StartTime, {system.start_time!r}\nStopTime, {t_end!r}\n"
@@ -94,7 +96,13 @@ def check(result_csv: Path, reference_csv: Path, stop_time: float) -> dict:
         result = read_csv(str(result_csv))
     except Exception as exc:  # noqa: BLE001 - a host wrote something FMPy cannot read: a failure, named
         return {"status": "failed", "error": f"unreadable result: {exc}"}
+    import numpy as np
     reference = read_csv(str(reference_csv))
+    # at the reference's instants (a result recorded more often is compared where the reference has rows)
+    at = np.searchsorted(reference["time"], result["time"])
+    near = np.abs(reference["time"][np.clip(at, 0, len(reference) - 1)] - result["time"]) <= 1e-9
+    left = np.abs(reference["time"][np.clip(at - 1, 0, len(reference) - 1)] - result["time"]) <= 1e-9
+    result = result[near | left]
     common = [n for n in result.dtype.names[1:] if n in reference.dtype.names]
     if not common:
         return {"status": "failed", "error": "no column of the reference in the result"}
@@ -336,6 +344,20 @@ def table(rows: list) -> str:
     return "\n".join(lines)
 
 
+#: The lines around the table in a document that ``--doc`` updates.
+TABLE_START, TABLE_END = "<!-- compatibility table: written by the command -->", "<!-- end of the table -->"
+
+
+def insert_table(doc: Path, text: str) -> None:
+    """Replace the table between TABLE_START and TABLE_END in ``doc`` by ``text``."""
+    content = doc.read_text(encoding="utf-8")
+    head, sep, rest = content.partition(TABLE_START)
+    _, sep2, tail = rest.partition(TABLE_END)
+    if not sep or not sep2:
+        raise SystemExit(f"{doc}: no lines {TABLE_START!r} ... {TABLE_END!r} to put the table between")
+    doc.write_text(f"{head}{TABLE_START}\n{text}\n{TABLE_END}{tail}", encoding="utf-8")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="regenerate the compatibility information (reference files, "
                                                  "importers tried, checked with FMPy's validation band)")
@@ -343,8 +365,12 @@ def main(argv=None) -> int:
     parser.add_argument("--hosts", type=Path, help="folder with fmusim, fmuCheck.linux64, omsimulator/bin/OMSimulator")
     parser.add_argument("--standalone", action="store_true",
                         help="also the standalone FMUs, in the hosts, in a view without Python (needs root)")
+    parser.add_argument("--doc", type=Path, help="a Markdown file whose table (between the lines "
+                                                 f"{TABLE_START!r} and {TABLE_END!r}) is replaced by the new one")
     args = parser.parse_args(argv)
     results = run(args.out, args.hosts, args.standalone)
+    if args.doc is not None:
+        insert_table(args.doc, table(results["rows"]))
     return 0 if all(r["status"] == "passed" for r in results["rows"]) else 1
 
 

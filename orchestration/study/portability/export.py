@@ -48,11 +48,11 @@ ORDINARY_REQUIREMENTS = """The FMUs run Python code: in a Python host (libcosimp
 Python 3.11, 3.12 or 3.13 with numpy >= 2.0 (and scipy >= 1.13 for the compensator); in a C or
 C++ host in an installed Python of those versions that the FMU finds itself (below). If
 something is missing, the FMU's log says what at fmi2Instantiate."""
-STANDALONE_REQUIREMENTS = """Standalone FMUs: each carries the Python interpreter and the packages it runs with, and runs on
-Linux x86-64 where no Python is installed: in a C or C++ host it starts the interpreter it
-carries; in a Python host of the same Python version it runs in the host's interpreter (with
-the packages it carries where the host lacks them); in a Python host of another version it
-refuses at fmi2Instantiate and says why."""
+STANDALONE_REQUIREMENTS = """Standalone FMUs: each carries the Python interpreter and the packages it runs
+with, and runs on Linux x86-64 where no Python is installed: in a C or C++ host it starts the
+interpreter it carries; in a Python host of the same Python version it runs in the host's
+interpreter (with the packages it carries where the host lacks them); in a Python host of
+another version each instance runs in a process of its own (one round trip per FMI call)."""
 
 
 def carries_python(fmu: Path) -> bool:
