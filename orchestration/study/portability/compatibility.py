@@ -290,6 +290,12 @@ def _c_host(work: Path):
     return exe if proc.returncode == 0 else None
 
 
+def _gcc_version() -> str:
+    cc = shutil.which("gcc") or shutil.which("cc")
+    proc = _run([cc, "-dumpfullversion"], Path.cwd(), timeout=30) if cc else None
+    return f"built with gcc {proc.stdout.strip()}" if proc is not None and proc.returncode == 0 else "built here"
+
+
 def _system_rows(bundle, reference: Path, work: Path, tools: dict, standalone_dir, view) -> list:
     from .compare import why_unavailable
     rows = []
@@ -328,8 +334,8 @@ def _system_rows(bundle, reference: Path, work: Path, tools: dict, standalone_di
             proc = runner([str(exe), *generic_host.system_arguments(b.system, folders, T_END)])
             done = _host_rows(proc, generic_host.system_columns(b.system), work / f"host_{len(rows)}.csv") \
                 if proc.returncode == 0 else f"exit {proc.returncode}"
-            rows.append(_row("SectionV (system)", "triwheel's C host (fmi_host.c, jacobi)", "gcc", kind, done,
-                             reference))
+            rows.append(_row("SectionV (system)", "triwheel's C host (fmi_host.c, jacobi)", _gcc_version(), kind,
+                             done, reference))
     return rows
 
 

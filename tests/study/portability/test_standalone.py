@@ -172,3 +172,39 @@ def test_out_of_process_the_fmus_messages_reach_the_host(standalone_dir, tmp_pat
 
 
 CTYPES_HOST = Path(__file__).with_name("ctypes_host.py")
+
+
+#: FMU states out of process (a Python 3.12/3.13 host): get, set, free (then NULL), the state itself refused.
+_STATES = r'''
+import ctypes, sys
+sys.path.insert(0, sys.argv[1])
+import ctypes_host as h
+lib = ctypes.CDLL(sys.argv[2])
+cb = h.Callbacks(h.LOGGER(h._log), None, None, None, None)
+lib.fmi2Instantiate.restype = ctypes.c_void_p
+c = ctypes.c_void_p(lib.fmi2Instantiate(b"s", 1, sys.argv[3].encode(), sys.argv[4].encode(), ctypes.byref(cb), 0, 0))
+lib.fmi2SetupExperiment.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_double, ctypes.c_double, ctypes.c_int,
+                                    ctypes.c_double]
+assert lib.fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0) == 0
+assert lib.fmi2EnterInitializationMode(c) == 0 and lib.fmi2ExitInitializationMode(c) == 0
+state = ctypes.c_void_p()
+assert lib.fmi2GetFMUstate(c, ctypes.byref(state)) == 0 and state.value
+assert lib.fmi2SetFMUstate(c, state) == 0
+by_value = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p)(("fmi2FreeFMUstate", lib))
+print("itself", by_value(c, state.value))
+print("free", lib.fmi2FreeFMUstate(c, ctypes.byref(state)), state.value)
+lib.fmi2FreeInstance(c)
+'''
+
+
+def test_fmu_states_out_of_process(standalone_dir, tmp_path):
+    others = [py for v, py in _pythons() if v in ("3.12", "3.13")]
+    if not others:
+        pytest.skip("no Python 3.12 or 3.13 here (pyenv) to be the host")
+    fmu = standalone_dir / "Plant.fmu"
+    args = generic_host.fmu_arguments(fmu, generic_host.extract(fmu, tmp_path / "Plant"))
+    proc = subprocess.run([others[0], "-c", _STATES, str(CTYPES_HOST.parent), args[0], args[1], args[2]],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split("\n")[:2] == ["itself 3", "free 0 None"]      # fmi2Error, then fmi2OK and NULL
+    assert "was given NULL or the state itself" in proc.stderr
