@@ -126,9 +126,9 @@ def _build_here(model: str, out_dir: str, front_binary: str = "") -> None:
     """Stage the sources with build-unique module names and run pythonfmu (called in a child process)."""
     from pythonfmu import FmuBuilder
     spec = next(s for s in FMUS if s.model == model)
-    with tempfile.TemporaryDirectory(prefix=f"triwheel_{spec.model}_") as tmp, \
+    with tempfile.TemporaryDirectory(prefix=f"triwheel_{spec.model}_") as tmp_name, \
             tempfile.TemporaryDirectory(prefix="triwheel_front_") as front_tmp:
-        tmp = Path(tmp)
+        tmp = Path(tmp_name)
         binary, reason = (front_binary, "") if front_binary else front.compiled(Path(front_tmp))
         tag = build_digest(not reason)[:10]
         # names unique to this build, so FMUs of different builds can share a process

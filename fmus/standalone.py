@@ -204,8 +204,8 @@ def make_standalone(fmu: Path, out: Path, model: str) -> Path:
         raise StandaloneError(reason)
     modules = imported_modules(fmu, float(read_model_description(str(fmu)).defaultExperiment.stepSize))
     tag = f"python{_tag()}"
-    with tempfile.TemporaryDirectory(prefix=f"triwheel_standalone_{model}_") as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory(prefix=f"triwheel_standalone_{model}_") as tmp_name:
+        tmp = Path(tmp_name)
         with zipfile.ZipFile(fmu) as z:
             z.extractall(tmp)
         _stage_python(tmp / "binaries" / front.PLATFORM / "python")

@@ -219,7 +219,8 @@ def run(out: Path, hosts: Path | None = None, standalone: bool = False, log=prin
                         continue
                     path = work / f"{model}_{key}_{len(rows)}.csv"
                     command = make(tools[key][0], folder / f"{model}.fmu", model, facts[model], ref, path)
-                    proc = _run(command, work, _bare_env()) if kind == "ordinary" else view.run(command)
+                    proc = view.run(command) if view is not None and kind != "ordinary" else \
+                        _run(command, work, _bare_env())
                     done = path if proc.returncode == 0 and path.is_file() else f"exit {proc.returncode}: " + \
                         (proc.stderr.strip().splitlines() or proc.stdout.strip().splitlines() or [""])[-1][:200]
                     rows.append(_row(model, label, tools[key][1], kind, done, reference))

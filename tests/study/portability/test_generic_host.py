@@ -79,3 +79,27 @@ def test_a_host_that_finalizes_python_itself_still_exits_cleanly(host, parts):
     exe, env = host
     runs = [generic_host.run_host(exe, [parts["KinematicCompensator"]], env, flags=()) for _ in range(2)]
     assert [generic_host.outcome(p) for p in runs] == ["ok"] * 2, runs[0].stderr
+
+
+def test_the_host_measures_a_call_with_and_without_a_thread_state(host, parts):
+    """fmi_host --bench (tests/stress/call_cost.py times with it): a row per round, two positive costs.
+    (Timings themselves are not asserted: this machine is shared.)"""
+    exe, _ = host
+    proc = generic_host.run_host(exe, [parts["DynamicController"]], {}, flags=("--generic", "--bench", "3", "50"))
+    assert generic_host.outcome(proc) == "ok", proc.stderr
+    rows = [tuple(map(float, line.split())) for line in proc.stdout.splitlines()[:3]]
+    assert len(rows) == 3 and all(len(r) == 2 and r[0] > 0 and r[1] > 0 for r in rows)
+
+
+def test_call_cost_script_writes_its_report(fmu_dir, tmp_path):
+    import importlib.util
+    path = os.path.join(os.path.dirname(__file__), "..", "..", "stress", "call_cost.py")
+    spec = importlib.util.spec_from_file_location("call_cost", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.main(["--fmu-dir", str(fmu_dir), "--rounds", "2", "--calls", "20", "--out",
+                        str(tmp_path / "cost.json")]) == 0
+    import json
+    report = json.loads((tmp_path / "cost.json").read_text())
+    row = report["with the loader and the front (no host-env)"]
+    assert row["rounds"] == 2 and row["held_thread_state_ns"] > 0 and row["without_thread_state_ns"] > 0

@@ -18,8 +18,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from triwheel.study.cli.main import main
 from triwheel.study.fmu_cache import ensure_built, read_stamp
-from triwheel.study.portability.export import export_bundle
+from triwheel.study.portability.export import carries_python, export_bundle
 from triwheel.study.section_v.run import run_system
 from triwheel.study.section_v.scenario import section_v_system, with_built_fmus
 
@@ -36,7 +37,18 @@ LARGEST_MB = 70
 
 @pytest.fixture(scope="module")
 def standalone_dir(tmp_path_factory):
-    return ensure_built(tmp_path_factory.mktemp("standalone"), standalone=True)
+    """`triwheel build --standalone --out DIR`."""
+    folder = tmp_path_factory.mktemp("standalone")
+    assert main(["build", "--standalone", "--out", str(folder), "-q"]) == 0
+    assert ensure_built(folder, standalone=True) == folder          # up to date: found, not built again
+    return folder
+
+
+def test_export_standalone_bundles_the_standalone_fmus(standalone_dir, tmp_path):
+    assert main(["export", "--standalone", "--fmu-dir", str(standalone_dir), "--out", str(tmp_path / "b"), "-q"]) == 0
+    fmus = sorted((tmp_path / "b" / "fmus").glob("*.fmu"))
+    assert len(fmus) == 3 and all(carries_python(f) for f in fmus)
+    assert "Standalone FMUs: each carries the Python interpreter" in (tmp_path / "b" / "README.md").read_text()
 
 
 @pytest.fixture(scope="module")
