@@ -155,7 +155,11 @@ DIVERGING_DELAY = 1e-2
 def steering_time_constant() -> float:
     """I_m / K_s2 with the default parameters [s]: the steering loop the controller's torque closes."""
     from ..components.configure import parameters
-    return parameters("Plant", {}).robot.I_m / parameters("DynamicController", {}).K_s[1]
+    from ..components.controller import ControllerParameters
+    from ..components.plant import PlantParameters
+    plant, controller = parameters("Plant", {}), parameters("DynamicController", {})
+    assert isinstance(plant, PlantParameters) and isinstance(controller, ControllerParameters)
+    return plant.robot.I_m / controller.K_s[1]
 
 
 def documentation(model: str) -> str:

@@ -64,7 +64,7 @@ def test_libcosim_runs_per_fmu_rates_and_equals_jacobi(soft_bundle, triwheel_run
     assert len(ib) == round(T_COMPARE / 0.01)
     # Plant and controller: every row. Their rows are at their communication points (10 ms).
     dynamic = [c for c in lc if c.startswith(("Plant.", "DynamicController."))]
-    assert len(dynamic) == 7 + 8
+    assert len(dynamic) == 7 + 10                       # the plant's outputs, the controller's (tau demands too)
     assert _max_diff(tw, lc, dynamic, ia, ib) <= MATCH
     # All columns at the common communication points (100 ms): libcosim's observer shows the
     # compensator's outputs when its step completes, triwheel's recorder from the tick the step starts.
