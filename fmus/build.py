@@ -51,7 +51,7 @@ def _sources():
     own = ["__init__.py", "glue.py", "variables.py", "front_contract.py", "requirements.py", "build.py",
            "front.py"] + [f.script for f in FMUS]
     files += sorted(_HERE / name for name in own)
-    files.append(front.SOURCE)
+    files += [front.SOURCE, front.LOADER_SOURCE, front.SERVER_SOURCE, front.SOURCE.with_name("fmi2_remote.h")]
     return comp, files
 
 
@@ -126,9 +126,9 @@ def _build_here(model: str, out_dir: str, front_binary: str = "") -> None:
     """Stage the sources with build-unique module names and run pythonfmu (called in a child process)."""
     from pythonfmu import FmuBuilder
     spec = next(s for s in FMUS if s.model == model)
-    with tempfile.TemporaryDirectory(prefix=f"triwheel_{spec.model}_") as tmp, \
+    with tempfile.TemporaryDirectory(prefix=f"triwheel_{spec.model}_") as tmp_name, \
             tempfile.TemporaryDirectory(prefix="triwheel_front_") as front_tmp:
-        tmp = Path(tmp)
+        tmp = Path(tmp_name)
         binary, reason = (front_binary, "") if front_binary else front.compiled(Path(front_tmp))
         tag = build_digest(not reason)[:10]
         # names unique to this build, so FMUs of different builds can share a process
@@ -136,10 +136,60 @@ def _build_here(model: str, out_dir: str, front_binary: str = "") -> None:
         script = tmp / script_name
         script.write_text((_HERE / spec.script).read_text().replace(spec.package, package))
         _stage_package(tmp, spec, package)
+        docs = tmp / "documentation"
+        docs.mkdir()
+        (docs / "index.html").write_text(documentation(spec.model), encoding="utf-8")
         path = FmuBuilder.build_FMU(script, dest=Path(out_dir) / f"{spec.model}.fmu", project_files=[tmp / package],
-                                    canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+                                    documentation_folder=docs, canGetAndSetFMUstate=True, canSerializeFMUstate=True)
         print(_FRONT_REPORT, front.attach(Path(path), spec.model, binary) if binary else reason, flush=True)
     normalize_zip(Path(path))
+
+
+#: The communication step every FMU is documented for: the plant's step (Section V's base step) [s].
+COMMUNICATION_STEP = 1e-3
+#: The torque delay from which the Section V loop diverges, measured (docs/coupling.md): one
+#: controller period [s].
+DIVERGING_DELAY = 1e-2
+
+
+def steering_time_constant() -> float:
+    """I_m / K_s2 with the default parameters [s]: the steering loop the controller's torque closes."""
+    from ..components.configure import parameters
+    from ..components.controller import ControllerParameters
+    from ..components.plant import PlantParameters
+    plant, controller = parameters("Plant", {}), parameters("DynamicController", {})
+    assert isinstance(plant, PlantParameters) and isinstance(controller, ControllerParameters)
+    return plant.robot.I_m / controller.K_s[1]
+
+
+def documentation(model: str) -> str:
+    """The FMU's documentation/index.html: what it is, and the communication step a tool should take."""
+    from html import escape
+    tau = steering_time_constant()
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>{escape(model)}</title></head><body>
+<h1>{escape(model)}: a triwheel FMU</h1>
+<p>One level of the hierarchical tracking controller of a tri-wheeled robot (Tsai, Wang and Chang), an
+FMI 2.0 co-simulation FMU. The three FMUs (KinematicCompensator, DynamicController, Plant) are meant to be
+coupled as triwheel's exported system does (<code>triwheel export</code>).</p>
+<h2>Communicate every {COMMUNICATION_STEP * 1e3:g} ms</h2>
+<p>Couple the three FMUs with a communication step of {COMMUNICATION_STEP * 1e3:g} ms
+({COMMUNICATION_STEP!r} s), whatever this FMU's own sampling period (its
+<code>DefaultExperiment stepSize</code>): an FMU that samples slower still samples at its own period
+(its <code>sample_period</code> parameter) and holds its outputs in between.</p>
+<p>Why: in a master that moves values only between steps (libcosim, Ecos, FMPy's SSP master, OMSimulator,
+an FMU container), the controller's torque reaches the plant one communication step late. The steering loop
+that torque closes has the time constant I_m / K_s2 = {tau * 1e3:.3g} ms with the default parameters, and a
+torque delay of {DIVERGING_DELAY * 1e3:g} ms or more makes the loop diverge within a second; so does a tool
+that takes the largest <code>DefaultExperiment</code> step of the three FMUs (100 ms) as its communication step.
+At {COMMUNICATION_STEP * 1e3:g} ms the loop tracks.</p>
+<h2>Requirements</h2>
+<p>The FMU runs Python code: in a Python host, in that Python (3.11 to 3.13, with numpy &gt;= 2 and, for the
+KinematicCompensator, scipy &gt;= 1.13); in a C/C++ host, in the libpython the FMU finds itself, or in the
+interpreter a standalone FMU carries. fmi2Instantiate says in the log, with logging off too, what is
+missing.</p>
+</body></html>
+"""
 
 
 #: Timestamp of every entry in a built FMU, so that rebuilding the same sources gives the same bytes.
@@ -159,6 +209,14 @@ def normalize_zip(fmu: Path) -> None:
             z.writestr(info, data)
 
 
+def standalone_digest() -> str:
+    """The digest of a standalone build: the ordinary build's, what of this Python the FMUs carry
+    (version, numpy, scipy) and the standalone builder itself."""
+    from . import standalone
+    own = (_HERE / "standalone.py").read_bytes()
+    return hashlib.sha256(f"{build_digest(True)} standalone {standalone.python_facts()} ".encode() + own).hexdigest()
+
+
 @dataclass(frozen=True)
 class Build:
     """What :func:`build_all` made: the FMU files, their build digest, and for each FMU without the
@@ -167,10 +225,16 @@ class Build:
     paths: tuple
     digest: str
     without_front: dict
+    standalone: bool = False
 
 
-def build_all(out_dir, log=print) -> Build:
-    """Build every FMU into the folder ``out_dir`` (created; FMUs of the same names replaced)."""
+def build_all(out_dir, log=print, standalone: bool = False) -> Build:
+    """Build every FMU into the folder ``out_dir`` (created; FMUs of the same names replaced).
+
+    ``standalone``: each FMU carries this Python's interpreter and the packages it imports
+    (``standalone.py``); raises BuildError where that cannot be done (no shared libpython, no C front)."""
+    if standalone:
+        return _build_standalone(Path(out_dir), log)
     out_dir = Path(out_dir)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -187,3 +251,28 @@ def build_all(out_dir, log=print) -> Build:
             if log:
                 log(f"built {path}" + (f" (without the C front: {reason})" if reason else ""))
     return Build(tuple(built), build_digest(not without_front), without_front)
+
+
+def _build_standalone(out_dir: Path, log) -> Build:
+    from .standalone import StandaloneError, make_standalone, why_not
+    reason = why_not()
+    if reason:
+        raise BuildError(f"no standalone FMUs: {reason}")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BuildError(f"FMU folder {str(out_dir)!r} cannot be created: {exc.strerror}") from None
+    built = []
+    with tempfile.TemporaryDirectory(prefix="triwheel_ordinary_") as tmp:
+        ordinary = build_all(tmp, log=None)
+        if ordinary.without_front:
+            raise BuildError(f"no standalone FMUs: built without the C front ({ordinary.without_front})")
+        for spec, path in zip(FMUS, ordinary.paths, strict=True):
+            try:
+                out = make_standalone(path, out_dir / path.name, spec.model)
+            except StandaloneError as exc:
+                raise BuildError(f"standalone {path.name}: {exc}") from None
+            built.append(out)
+            if log:
+                log(f"built {out} (standalone, {out.stat().st_size / 1e6:.1f} MB)")
+    return Build(tuple(built), standalone_digest(), {}, standalone=True)
