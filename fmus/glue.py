@@ -37,7 +37,7 @@ def _hand_over(slave) -> None:
     module = sys.modules.get(HANDOVER_MODULE)
     if module is None:
         module = sys.modules.setdefault(HANDOVER_MODULE, types.ModuleType(HANDOVER_MODULE))
-    module.last = weakref.ref(slave)
+    module.last = weakref.ref(slave)              # type: ignore[attr-defined]  # a module made for it
 
 
 class ComponentSlave(Fmi2Slave):
@@ -102,7 +102,7 @@ class ComponentSlave(Fmi2Slave):
             self._drop_component()             # rebuilt from the new values when next needed
 
     def _retune(self):
-        state = self._component.get_state()
+        state = self._ensure_component().get_state()
         self._drop_component()
         self._ensure_component().set_state(state)
 

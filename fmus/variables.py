@@ -63,7 +63,10 @@ def add_units(root: Element, units: dict) -> None:
     ``units`` maps a variable name to its unit; a unit not in :data:`UNITS` is an error.
     """
     used = []
-    for node in root.find("ModelVariables"):
+    variables, co_simulation = root.find("ModelVariables"), root.find("CoSimulation")
+    if variables is None or co_simulation is None:
+        raise ValueError("the model description has no ModelVariables or no CoSimulation element")
+    for node in variables:
         real = node.find("Real")
         if real is None:
             continue
@@ -77,7 +80,7 @@ def add_units(root: Element, units: dict) -> None:
     for unit in sorted(used):
         SubElement(SubElement(definitions, "Unit", name=unit), "BaseUnit",
                    {k: str(v) for k, v in UNITS[unit].items()})
-    root.insert(list(root).index(root.find("CoSimulation")) + 1, definitions)
+    root.insert(list(root).index(co_simulation) + 1, definitions)
 
 
 def resolve_rule_file(rule_file: str, resources: str | None, package: str) -> str:

@@ -174,9 +174,10 @@ def read_system(path: StrPath) -> tuple[System, dict[str, dict[str, tuple[str, .
             if len(typed) != 1:
                 raise BadSystemError(f"{origin}: {where}: connector {cname!r} needs a type "
                                      "(ssc:Real, ssc:Integer, ssc:Boolean or ssc:String)")
-            unit = conn.find(f"ssc:{typed[0]}", NS)
+            typed_element = conn.find(f"ssc:{typed[0]}", NS)
+            unit = typed_element.get("unit") if typed_element is not None else None
             # (kind, type) or, when the connector names its unit, (kind, type, unit)
-            decl[cname] = (kind, typed[0]) + ((unit.get("unit"),) if unit is not None and unit.get("unit") else ())
+            decl[cname] = (kind, typed[0], unit) if unit else (kind, typed[0])
         params: dict[str, Any] = {}
         for binding in elem.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
             pset: ET.Element | None
