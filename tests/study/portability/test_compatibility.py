@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from fmpy.util import read_csv, read_ref_opt_file, write_csv
 
-from triwheel.study.portability import compatibility
+from . import compatibility
 
 pytestmark = pytest.mark.fmu
 #: The reference run's length: the command's (5 s: 50 compensator samples). The compensator's outputs
