@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..components.errors import TriwheelError
-from . import front
+from . import documentation, front
 
 _HERE = Path(__file__).resolve().parent
 
@@ -136,60 +136,17 @@ def _build_here(model: str, out_dir: str, front_binary: str = "") -> None:
         script = tmp / script_name
         script.write_text((_HERE / spec.script).read_text().replace(spec.package, package))
         _stage_package(tmp, spec, package)
-        docs = tmp / "documentation"
-        docs.mkdir()
-        (docs / "index.html").write_text(documentation(spec.model), encoding="utf-8")
         path = FmuBuilder.build_FMU(script, dest=Path(out_dir) / f"{spec.model}.fmu", project_files=[tmp / package],
-                                    documentation_folder=docs, canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+                                    canGetAndSetFMUstate=True, canSerializeFMUstate=True)
         print(_FRONT_REPORT, front.attach(Path(path), spec.model, binary) if binary else reason, flush=True)
+    documentation.add_to(Path(path), spec.model, packaged_sources())
     normalize_zip(Path(path))
 
 
-#: The communication step every FMU is documented for: the plant's step (Section V's base step) [s].
-COMMUNICATION_STEP = 1e-3
-#: The torque delay from which the Section V loop diverges, measured (docs/coupling.md): one
-#: controller period [s].
-DIVERGING_DELAY = 1e-2
-
-
-def steering_time_constant() -> float:
-    """I_m / K_s2 with the default parameters [s]: the steering loop the controller's torque closes."""
-    from ..components.configure import parameters
-    from ..components.controller import ControllerParameters
-    from ..components.plant import PlantParameters
-    plant, controller = parameters("Plant", {}), parameters("DynamicController", {})
-    assert isinstance(plant, PlantParameters) and isinstance(controller, ControllerParameters)
-    return plant.robot.I_m / controller.K_s[1]
-
-
-def documentation(model: str) -> str:
-    """The FMU's documentation/index.html: what it is, and the communication step a tool should take."""
-    from html import escape
-    tau = steering_time_constant()
-    return f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>{escape(model)}</title></head><body>
-<h1>{escape(model)}: a triwheel FMU</h1>
-<p>One level of the hierarchical tracking controller of a tri-wheeled robot (Tsai, Wang and Chang), an
-FMI 2.0 co-simulation FMU. The three FMUs (KinematicCompensator, DynamicController, Plant) are meant to be
-coupled as triwheel's exported system does (<code>triwheel export</code>).</p>
-<h2>Communicate every {COMMUNICATION_STEP * 1e3:g} ms</h2>
-<p>Couple the three FMUs with a communication step of {COMMUNICATION_STEP * 1e3:g} ms
-({COMMUNICATION_STEP!r} s), whatever this FMU's own sampling period (its
-<code>DefaultExperiment stepSize</code>): an FMU that samples slower still samples at its own period
-(its <code>sample_period</code> parameter) and holds its outputs in between.</p>
-<p>Why: in a master that moves values only between steps (libcosim, Ecos, FMPy's SSP master, OMSimulator,
-an FMU container), the controller's torque reaches the plant one communication step late. The steering loop
-that torque closes has the time constant I_m / K_s2 = {tau * 1e3:.3g} ms with the default parameters, and a
-torque delay of {DIVERGING_DELAY * 1e3:g} ms or more makes the loop diverge within a second; so does a tool
-that takes the largest <code>DefaultExperiment</code> step of the three FMUs (100 ms) as its communication step.
-At {COMMUNICATION_STEP * 1e3:g} ms the loop tracks.</p>
-<h2>Requirements</h2>
-<p>The FMU runs Python code: in a Python host, in that Python (3.11 to 3.13, with numpy &gt;= 2 and, for the
-KinematicCompensator, scipy &gt;= 1.13); in a C/C++ host, in the libpython the FMU finds itself, or in the
-interpreter a standalone FMU carries. fmi2Instantiate says in the log, with logging off too, what is
-missing.</p>
-</body></html>
-"""
+def packaged_sources() -> list:
+    """The source files an FMU packages (the components, the FMU modules, their data)."""
+    return sorted(p for folder in (_HERE, _HERE.parent / "components") for p in folder.rglob("*")
+                  if p.is_file() and "__pycache__" not in p.parts)
 
 
 #: Timestamp of every entry in a built FMU, so that rebuilding the same sources gives the same bytes.

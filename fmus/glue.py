@@ -30,6 +30,9 @@ COMPONENT_CLASSES = {kind: cls for kind, (cls, _, _) in KINDS.items()}
 #: What a refused get returns to pythonfmu for each type (the front answers fmi2Error).
 _ZERO = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}
 HANDOVER_MODULE = front_contract.HANDOVER_MODULE
+#: The default experiment's stop time [s]: the length of the paper's Section V run (a tool that
+#: simulates an FMU with its defaults runs that long, not FMPy's 1 s).
+DEFAULT_STOP_TIME = 45.0
 
 
 def _hand_over(slave) -> None:
@@ -38,7 +41,6 @@ def _hand_over(slave) -> None:
     if module is None:
         module = sys.modules.setdefault(HANDOVER_MODULE, types.ModuleType(HANDOVER_MODULE))
     module.last = weakref.ref(slave)              # type: ignore[attr-defined]  # a module made for it
-
 
 class ComponentSlave(Fmi2Slave):
     """An FMI 2.0 co-simulation slave around one triwheel component."""
@@ -60,7 +62,8 @@ class ComponentSlave(Fmi2Slave):
         self._component = None
         self._fresh = False
         self._initialized = False
-        self.default_experiment = DefaultExperiment(start_time=0.0, step_size=self.default_step)
+        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=DEFAULT_STOP_TIME,
+                                                    step_size=self.default_step)
         for spec in PARAMETERS[self.kind]:
             self.register_variable(parameter_variable(
                 spec, getter=lambda n=spec.name: self._params[n],

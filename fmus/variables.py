@@ -30,8 +30,9 @@ UNITS = {
 
 
 def description(text: str, unit: str) -> str:
-    """The variable description: the meaning, then the unit in brackets."""
-    return f"{text} [{unit}]" if unit else text
+    """The variable description: its meaning (the unit is the variable's ``unit`` attribute, and
+    a tool shows both: repeating it in the text would show it twice)."""
+    return text
 
 
 def parameter_variable(spec, getter, setter):

@@ -40,13 +40,61 @@ def test_model_description_tells_the_truth(fmu_dir, model):
     assert outputs == {n: sorted(cls.dependencies[n]) for n in cls.outputs}
     assert sorted(u.variable.name for u in md.initialUnknowns) == sorted(cls.outputs)
     for v in md.modelVariables:
-        assert v.description and re.search(r"\[[^\]]+\]$", v.description) or v.type in ("Boolean", "String") \
-            or v.name == "seed", v.name                          # unit at the end of every description
+        assert v.description and not re.search(r"\[[^\]]+\]$", v.description), v.name     # the unit is not repeated
+        assert v.type != "Real" or v.unit, v.name                                          # it is the unit attribute
         if v.causality == "parameter":
             spec = {s.name: s for s in PARAMETERS[model]}[v.name]
             assert v.variability == ("tunable" if spec.tunable else "fixed")
             if v.type == "Real":
                 assert float(v.start) == spec.default           # start values round-trip exactly
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_the_fmu_explains_itself_to_a_tool_user(fmu_dir, model):
+    """What a user holding only the .fmu needs: documentation, requirements, a default experiment
+    that runs the paper's 45 s, the generation date and tool."""
+    import zipfile
+    from html.parser import HTMLParser
+
+    from fmpy import read_model_description
+
+    from triwheel.fmus.requirements import NEEDS, PACKAGES_MIN
+    md = read_model_description(str(fmu_dir / f"{model}.fmu"))
+    assert float(md.defaultExperiment.startTime) == 0.0 and float(md.defaultExperiment.stopTime) == 45.0
+    assert float(md.defaultExperiment.stepSize) == STEPS[model]
+    assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ", md.generationDateAndTime)
+    assert md.generationTool.startswith("triwheel ") and "PythonFMU 0.7.0" in md.generationTool
+    with zipfile.ZipFile(fmu_dir / f"{model}.fmu") as z:
+        page = z.read("documentation/index.html").decode()
+        requirements = z.read("resources/requirements.txt").decode().split()
+    assert requirements == [f"{n}>={'.'.join(map(str, PACKAGES_MIN[n]))}" for n in NEEDS[model]]
+
+    class Cells(HTMLParser):          # the variables table: one row per variable, name and unit
+        def __init__(self):
+            super().__init__()
+            self.rows, self._row, self._in = [], None, False
+
+        def handle_starttag(self, tag, attrs):
+            if tag == "tr":
+                self._row = []
+            self._in = tag == "td" or self._in
+
+        def handle_endtag(self, tag):
+            if tag == "tr" and self._row:
+                self.rows.append(self._row)
+            self._in = False if tag == "td" else self._in
+
+        def handle_data(self, data):
+            if self._in and self._row is not None:
+                self._row.append(data)
+    cells = Cells()
+    cells.feed(page)
+    listed = {row[0]: row[2] for row in cells.rows if len(row) >= 3}
+    for v in md.modelVariables:
+        if v.causality in ("input", "output", "parameter"):
+            assert v.name in listed, v.name
+            assert v.type != "Real" or listed[v.name] == v.unit, v.name
+    assert "Communicate every 1 ms" in page and "logStatusError" in page
 
 
 @pytest.mark.slow

@@ -73,14 +73,9 @@ def coupling_delays(engine: str, own: dict, exported: dict, base: float) -> dict
 def steering_time_constant(system) -> float:
     """I_m / K_s2 of the system [s]: the time constant of the steering loop the torque closes
     (I_m of the true plant, K_s2 of the controller)."""
-    from ...components.configure import parameters
-    from ...components.controller import ControllerParameters
-    from ...components.plant import PlantParameters
+    from ...fmus.documentation import steering_time_constant as of_values
     params = {c.kind: c.parameters for c in system.components}
-    plant = parameters(PLANT, dict(params.get(PLANT, {})))
-    controller = parameters(CONTROLLER, dict(params.get(CONTROLLER, {})))
-    assert isinstance(plant, PlantParameters) and isinstance(controller, ControllerParameters)
-    return plant.robot.I_m / controller.K_s[1]
+    return of_values(params.get(PLANT), params.get(CONTROLLER))
 
 
 def explanation(delay: dict, tau_steer: float) -> str:
