@@ -41,6 +41,13 @@ class PythonFmuHooks:
         sys.path[:] = [p for p in sys.path if p != resources]
 
 
+    def checks_guid(self, folder: str, binary: str) -> bool:
+        """pythonfmu's own library does not; triwheel's C front (beside it, ``<id>_front``) compares
+        the GUID with the FMU's modelDescription.xml at fmi2Instantiate."""
+        from .front import FRONT_SUFFIX
+        return Path(folder, str(Path(binary).with_suffix("")) + FRONT_SUFFIX).is_file()
+
+
 PYTHONFMU_HOOKS = PythonFmuHooks()
 
 

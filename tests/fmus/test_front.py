@@ -347,3 +347,13 @@ def test_a_python_host_runs_the_fmu_from_a_folder_named_with_percent_hash_and_um
         return values
 
     assert drive(tmp_path / "Pl%ä nt #1") == drive(tmp_path / "plain")     # the same run, bit for bit
+
+
+def test_validation_knows_the_front_checks_the_guid(fmu_dir, plant_without_front, needs_front):
+    """With the front the GUID is checked at fmi2Instantiate (above), so validation does not warn
+    that it cannot check it; pythonfmu's library alone states no GUID, and validation says so."""
+    from triwheel.core.fmi import FmuLibrary
+    from triwheel.fmus.hosting import hooks_for
+    library = FmuLibrary(hooks_for)
+    assert library.load(fmu_dir / "Plant.fmu").guid_note() == ""
+    assert "the GUID is not checked" in library.load(plant_without_front).guid_note()

@@ -51,6 +51,11 @@ class ImporterHooks:
         """Called after fmi2FreeInstance of the instance whose library ``dll`` (a ctypes handle,
         still loaded) was extracted into ``folder``."""
 
+    def checks_guid(self, folder: str, binary: str) -> bool:
+        """True if the FMU extracted into ``folder`` checks the GUID itself at fmi2Instantiate
+        (``binary``: its library for this platform, relative to ``folder``)."""
+        return False
+
 
 NO_HOOKS = ImporterHooks()
 
@@ -104,6 +109,8 @@ class FmuFile:
         generic binary that loads the model at run time states none)."""
         from fmpy import platform, sharedLibraryExtension
         name = f"binaries/{platform}/{self.model_identifier}{sharedLibraryExtension}"
+        if self.hooks.checks_guid(self.folder, name):
+            return ""
         try:
             binary = Path(self.folder, name).read_bytes()
         except OSError:
