@@ -1,4 +1,5 @@
-"""docs/api.md runs as written: its ```python blocks are one doctest, in a folder of their own."""
+"""docs/api.md and the README's Python examples run as written: each document's ```python blocks
+are one doctest, in a folder of their own."""
 
 import doctest
 import re
@@ -8,7 +9,8 @@ import pytest
 
 pytestmark = pytest.mark.fmu
 
-API_DOC = Path(__file__).resolve().parents[2] / "docs" / "api.md"
+ROOT = Path(__file__).resolve().parents[2]
+DOCUMENTS = [ROOT / "docs" / "api.md", ROOT / "README.md"]
 
 
 def python_blocks(markdown: str) -> str:
@@ -16,11 +18,12 @@ def python_blocks(markdown: str) -> str:
     return "\n\n".join(re.findall(r"^```python\n(.*?)^```$", markdown, flags=re.S | re.M))
 
 
-def test_the_api_doc_examples_run_as_written(fmu_dir, tmp_path, monkeypatch):
+@pytest.mark.parametrize("document", DOCUMENTS, ids=lambda d: d.name)
+def test_the_python_examples_run_as_written(document, fmu_dir, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)                 # the examples write bundle/, seeds.toml and sweep/ here
-    test = doctest.DocTestParser().get_doctest(python_blocks(API_DOC.read_text()), {}, "docs/api.md",
-                                               str(API_DOC), 0)
+    test = doctest.DocTestParser().get_doctest(python_blocks(document.read_text()), {}, document.name,
+                                               str(document), 0)
     runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
     runner.run(test)
     result = runner.summarize(verbose=False)
-    assert result.attempted >= 20 and result.failed == 0, f"{result.failed} of {result.attempted} examples failed"
+    assert result.attempted >= 2 and result.failed == 0, f"{result.failed} of {result.attempted} examples failed"

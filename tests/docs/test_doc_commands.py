@@ -9,6 +9,7 @@ command is the one ``.ci/run`` runs, and the main command runs in a fresh virtua
 
 import json
 import os
+import shlex
 import shutil
 import subprocess
 import sys
@@ -35,10 +36,11 @@ def _shell_path(tmp_path: Path) -> dict:
     """An environment whose ``python3`` and ``triwheel`` are this test's."""
     bin_dir = tmp_path / "bin"
     bin_dir.mkdir(exist_ok=True)
-    (bin_dir / "python3").symlink_to(sys.executable)
-    script = Path(sys.executable).with_name("triwheel")
-    if script.exists():
-        (bin_dir / "triwheel").symlink_to(script)
+    # wrappers, not links: a virtual environment's Python finds its packages from its own path
+    commands = {"python3": [sys.executable], "triwheel": [sys.executable, "-m", "triwheel"]}
+    for name, argv in commands.items():
+        (bin_dir / name).write_text("#!/bin/sh\nexec " + " ".join(shlex.quote(a) for a in argv) + ' "$@"\n')
+        (bin_dir / name).chmod(0o755)
     return {**os.environ, "PATH": f"{bin_dir}{os.pathsep}{os.environ['PATH']}"}
 
 

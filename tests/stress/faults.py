@@ -64,6 +64,13 @@ def _check_interrupted(out: Path, code: int, err: str) -> str:
     return ""
 
 
+def _as_from_a_terminal() -> None:
+    """A run's signal handling as started from a terminal, whatever this script was started with
+    (nohup and ``&`` leave SIGHUP or SIGINT ignored, and triwheel keeps an ignored signal ignored)."""
+    for signum in EXIT_OF:
+        signal.signal(signum, signal.SIG_DFL)
+
+
 def _group_alive(pgid: int, wait_s: float = 2.0) -> bool:
     """True if a process of group ``pgid`` is still alive ``wait_s`` after its leader ended."""
     deadline = time.monotonic() + wait_s
@@ -89,7 +96,7 @@ def signals(n, fmus, work, rng, group=False):
         delay = rng.uniform(0.2, 3.0) if in_start_up else rng.uniform(0.0, 3.0)
         proc = subprocess.Popen(CLI + ["run", "--t-end", "900", "--fmu-dir", str(fmus), "--out", str(out),
                                        "--no-progress"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env,
-                                start_new_session=group)
+                                start_new_session=group, preexec_fn=_as_from_a_terminal)
         if not in_start_up:                        # from the moment the run has taken its folder
             while proc.poll() is None and not (out / "summary.json").exists():
                 time.sleep(0.01)
