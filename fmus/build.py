@@ -49,9 +49,10 @@ def _sources():
     comp = _components_dir()
     files = sorted(p for p in comp.rglob("*") if p.is_file() and "__pycache__" not in p.parts)
     own = ["__init__.py", "glue.py", "variables.py", "front_contract.py", "requirements.py", "build.py",
-           "front.py"] + [f.script for f in FMUS]
+           "front.py", "documentation.py"] + [f.script for f in FMUS]
     files += sorted(_HERE / name for name in own)
-    files += [front.SOURCE, front.LOADER_SOURCE, front.SERVER_SOURCE, front.SOURCE.with_name("fmi2_remote.h")]
+    files += [front.SOURCE, front.LOADER_SOURCE, front.SERVER_SOURCE, front.SOURCE.with_name("fmi2_remote.h"),
+              front.SOURCE.with_name("fmi2_table.h")]
     return comp, files
 
 
@@ -139,14 +140,8 @@ def _build_here(model: str, out_dir: str, front_binary: str = "") -> None:
         path = FmuBuilder.build_FMU(script, dest=Path(out_dir) / f"{spec.model}.fmu", project_files=[tmp / package],
                                     canGetAndSetFMUstate=True, canSerializeFMUstate=True)
         print(_FRONT_REPORT, front.attach(Path(path), spec.model, binary) if binary else reason, flush=True)
-    documentation.add_to(Path(path), spec.model, packaged_sources())
+    documentation.add_to(Path(path), spec.model, _sources()[1])
     normalize_zip(Path(path))
-
-
-def packaged_sources() -> list:
-    """The source files an FMU packages (the components, the FMU modules, their data)."""
-    return sorted(p for folder in (_HERE, _HERE.parent / "components") for p in folder.rglob("*")
-                  if p.is_file() and "__pycache__" not in p.parts)
 
 
 #: Timestamp of every entry in a built FMU, so that rebuilding the same sources gives the same bytes.

@@ -50,6 +50,7 @@
 #include <unistd.h>
 
 #include "fmi2Functions.h"
+#include "fmi2_table.h"
 
 /* the contract (fmus/front_contract.py) */
 #define FRONT_SUFFIX "_pythonfmu.so"
@@ -67,14 +68,7 @@
 /* the largest modelDescription.xml read for the GUID check */
 #define MODEL_DESCRIPTION_LIMIT (16 << 20)
 
-/* pythonfmu's functions, resolved once per loaded front */
-#define FMI2_FUNCTIONS(X) \
-    X(SetDebugLogging) X(Instantiate) X(FreeInstance) X(SetupExperiment) X(EnterInitializationMode) \
-    X(ExitInitializationMode) X(Terminate) X(Reset) X(GetReal) X(GetInteger) X(GetBoolean) X(GetString) \
-    X(SetReal) X(SetInteger) X(SetBoolean) X(SetString) X(GetFMUstate) X(SetFMUstate) X(FreeFMUstate) \
-    X(SerializedFMUstateSize) X(SerializeFMUstate) X(DeSerializeFMUstate) X(GetDirectionalDerivative) \
-    X(SetRealInputDerivatives) X(GetRealOutputDerivatives) X(DoStep) X(CancelStep) X(GetStatus) \
-    X(GetRealStatus) X(GetIntegerStatus) X(GetBooleanStatus) X(GetStringStatus)
+/* pythonfmu's functions (fmi2_table.h), resolved once per loaded front */
 
 static struct {
 #define X(name) fmi2##name##TYPE* name;

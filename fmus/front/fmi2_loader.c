@@ -34,6 +34,7 @@
 #include <unistd.h>
 
 #include "fmi2Functions.h"
+#include "fmi2_table.h"
 #include "fmi2_remote.h"
 
 /* set by the build (fmus/front.py) */
@@ -47,13 +48,6 @@
 #define CARRIED "python"              /* a standalone FMU's interpreter, beside this file */
 #define SERVER "fmi2_server"          /* a standalone FMU's server (fmi2_server.c), beside this file */
 
-#define FMI2_FUNCTIONS(X) \
-    X(SetDebugLogging) X(Instantiate) X(FreeInstance) X(SetupExperiment) X(EnterInitializationMode) \
-    X(ExitInitializationMode) X(Terminate) X(Reset) X(GetReal) X(GetInteger) X(GetBoolean) X(GetString) \
-    X(SetReal) X(SetInteger) X(SetBoolean) X(SetString) X(GetFMUstate) X(SetFMUstate) X(FreeFMUstate) \
-    X(SerializedFMUstateSize) X(SerializeFMUstate) X(DeSerializeFMUstate) X(GetDirectionalDerivative) \
-    X(SetRealInputDerivatives) X(GetRealOutputDerivatives) X(DoStep) X(CancelStep) X(GetStatus) \
-    X(GetRealStatus) X(GetIntegerStatus) X(GetBooleanStatus) X(GetStringStatus)
 
 static struct {
 #define X(name) fmi2##name##TYPE* name;

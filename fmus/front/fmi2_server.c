@@ -19,7 +19,8 @@
 #include "fmi2Functions.h"
 #include "fmi2_remote.h"
 
-#define FMI2_FUNCTIONS(X) \
+/* the functions the server serves (fmi2_table.h less the directional derivatives) */
+#define FMI2_SERVED(X) \
     X(SetDebugLogging) X(Instantiate) X(FreeInstance) X(SetupExperiment) X(EnterInitializationMode) \
     X(ExitInitializationMode) X(Terminate) X(Reset) X(GetReal) X(GetInteger) X(GetBoolean) X(GetString) \
     X(SetReal) X(SetInteger) X(SetBoolean) X(SetString) X(GetFMUstate) X(SetFMUstate) X(FreeFMUstate) \
@@ -28,7 +29,7 @@
 
 static struct {
 #define X(name) fmi2##name##TYPE* name;
-    FMI2_FUNCTIONS(X)
+    FMI2_SERVED(X)
 #undef X
 } fmu;
 
@@ -238,7 +239,7 @@ int main(int argc, char** argv)
         fprintf(stderr, "fmi2_server: %s has no fmi2" #name "\n", argv[1]); \
         return 4; \
     }
-    FMI2_FUNCTIONS(X)
+    FMI2_SERVED(X)
 #undef X
     return serve();
 }

@@ -13,7 +13,7 @@ import numpy as np  # noqa: E402
 from ...components.fuzzy import FuzzyEngine  # noqa: E402
 from ...components.robot import RobotParameters  # noqa: E402
 from ..log_ticks import readable_log_axis  # noqa: E402
-from ..section_v.figures import ERROR_LABELS, save  # noqa: E402
+from ..section_v.figures import ERROR_LABELS, finish_trajectory, save  # noqa: E402
 from ..section_v.metrics import fresh  # noqa: E402
 from ..section_v.scenario import COMPENSATOR, CONTROLLER, ROLES  # noqa: E402
 from .analysis import errors_of  # noqa: E402
@@ -94,16 +94,8 @@ def trajectory(clean, noisy, noisy_title, waypoints, path):
         nf = fresh(noisy, ROLES)
         ax.plot(noisy[f"{COMPENSATOR}.x_m"][nf], noisy[f"{COMPENSATOR}.y_m"][nf], ".", ms=1.5, color="tab:orange",
                 alpha=0.4, label="measured (noisy run)")
-    if waypoints:
-        w = np.array(waypoints)
-        ax.plot(w[:, 0], w[:, 1], "o", mfc="white", mec="k", label="waypoints")
-    ax.plot(clean[ROLES["x"]][0], clean[ROLES["y"]][0], "s", color="tab:red", label="robot start")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_aspect("equal")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    ax.set_title(f"Fig. 6: B-spline tracking, no noise and {noisy_title}", fontsize=10)
+    finish_trajectory(ax, waypoints, (clean[ROLES["x"]][0], clean[ROLES["y"]][0]),
+                      f"Fig. 6: B-spline tracking, no noise and {noisy_title}")
     return _save(fig, path)
 
 

@@ -41,17 +41,23 @@ def trajectory_figure(data: dict, roles: dict, waypoints, path: Path, title: str
     fig, ax = plt.subplots(figsize=(6.5, 6.0))
     ax.plot(data[roles["x_d"]][rows], data[roles["y_d"]][rows], "k-", lw=1.5, label="desired (B-spline)")
     ax.plot(data[roles["x"]], data[roles["y"]], color="tab:blue", lw=4, alpha=0.45, label="robot")
+    finish_trajectory(ax, waypoints, (data[roles["x"]][0], data[roles["y"]][0]),
+                      title or "Fig. 6: B-spline tracking trajectory")
+    return save(fig, path)
+
+
+def finish_trajectory(ax, waypoints, start, title: str) -> None:
+    """What every Fig. 6 adds to its paths: the waypoints, the robot's start, equal axes, the title."""
     if waypoints:
         w = np.array(waypoints)
         ax.plot(w[:, 0], w[:, 1], "o", mfc="white", mec="k", label="waypoints")
-    ax.plot(data[roles["x"]][0], data[roles["y"]][0], "s", color="tab:red", label="robot start")
+    ax.plot(start[0], start[1], "s", color="tab:red", label="robot start")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
-    ax.set_title(title or "Fig. 6: B-spline tracking trajectory", fontsize=10)
-    return save(fig, path)
+    ax.set_title(title, fontsize=10)
 
 
 def error_figure(data: dict, roles: dict, path: Path, title: str = "") -> Path:
