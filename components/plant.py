@@ -138,7 +138,7 @@ class Plant:
         except (ValueError, OverflowError, ZeroDivisionError):   # sin(inf), inf * 0, singular M: diverged
             x = (float("nan"),) * len(STATE_NAMES)
         if not isfinite(sum(x)):
-            raise InputError(f"Plant: the state diverged (not finite) at t = {t + h!r} s "
+            raise InputError(f"Plant: the state diverged (not finite) at t = {t + h:.6g} s "
                              f"with tau1 = {self.tau1!r}, tau2 = {self.tau2!r}: "
                              f"{dict(zip(STATE_NAMES, x, strict=True))}")
         if whole and clock.between is None:
