@@ -22,7 +22,7 @@ from .section_v.scenario import section_v_system, with_built_fmus
 
 #: Simulated seconds of `--quick` (for the tests).
 QUICK_T_END = 2.0
-#: Targets of the performance issue (ratios measured side by side in one run).
+#: Targets the bench holds its measurements against (ratios measured side by side in one run).
 TARGETS = {"fmu_sampled_over_in_process": 1.2, "master_overhead_fraction": 0.10,
            "in_process_realtime_factor": 60.0, "fmu_sampled_realtime_factor": 50.0}
 #: Runs of the sweep-throughput measurement (``--quick``: 4). Sixteen, not eight: with 2 workers
