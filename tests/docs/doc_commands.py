@@ -15,9 +15,21 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 #: The documents whose commands are run: the README and every page of docs/.
 DOCUMENTS = (ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")))
-#: Commands that take minutes, not seconds: the documents that hold one run with the slow tests.
+#: Commands that take minutes, not seconds: the documents that hold one run with the slow tests
+#: (a run or an engine of at most SHORT_RUN_S simulated seconds is not one).
 HEAVY = re.compile(r"pip install|^triwheel (run|report|sweep|compare|bench)\b(?!.*--(dry-run|help|quick))"
                    r"|run_engine\.py")
+SHORT_RUN_S = 5.0
+_T_END = re.compile(r"--t-end[= ]([\d.]+)")
+
+
+def is_heavy(command: str) -> bool:
+    """True if ``command`` takes minutes (see :data:`HEAVY`)."""
+    if not HEAVY.search(command):
+        return False
+    short = _T_END.search(command)
+    return not (short and re.match(r"^(triwheel (run|compare)|python3 \S*run_engine\.py)\b", command)
+                and float(short.group(1)) <= SHORT_RUN_S)
 
 
 @dataclass(frozen=True)
@@ -46,7 +58,7 @@ class Block:
 
     @property
     def heavy(self) -> bool:
-        return any(HEAVY.search(part.strip()) for c in self.commands for part in re.split(r"&&|\|\||;", c))
+        return any(is_heavy(part.strip()) for c in self.commands for part in re.split(r"&&|\|\||;", c))
 
 
 def bash_blocks(document: Path) -> list[Block]:
