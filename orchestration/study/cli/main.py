@@ -121,7 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="folder to build into (default: the user's cache folder)")
     build.add_argument("--standalone", action="store_true",
                        help="FMUs that carry this Python's interpreter and the packages they import: they run "
-                            "where no Python is installed (26-54 MB each; docs/fmus.md)")
+                            "where no Python is installed (28-54 MB each; docs/fmus.md)")
     _common(build, overwrite=False)
 
     info = command("info", "variables of an FMU, or components and connections of a system")
