@@ -52,15 +52,26 @@ def _no_outputs() -> list[float]:
     return []
 
 
-class FmuSlave:
+class Declared:
+    """What an FMU declares of itself, behind the part of the slave interface that wiring and
+    couplings read (names, dependencies, capabilities): a system is checked without instantiating."""
+
+    def __init__(self, name: str, fmu: FmuFile):
+        self.name = name
+        self.input_names, self.output_names, self.dependencies = fmu.input_names, fmu.output_names, fmu.dependencies
+        self.capabilities = Capabilities(step_invariant=fmu.step_invariant, partial_inputs=True)
+
+    def bind(self, inputs: Sequence[str], outputs: Sequence[str]) -> None:
+        """Nothing to bind: no instance."""
+
+
+class FmuSlave(Declared):
     """One instance of an :class:`~.file.FmuFile` behind the slave interface (``core.slave``)."""
 
     def __init__(self, name: str, fmu: FmuFile, parameters: dict[str, Any]):
-        self.name, self.file = name, fmu
+        super().__init__(name, fmu)
+        self.file = fmu
         self.path, self.md, self.variables = fmu.path, fmu.md, fmu.variables
-        self.capabilities = Capabilities(step_invariant=fmu.step_invariant, partial_inputs=True)
-        self.dependencies = fmu.dependencies
-        self.input_names, self.output_names = fmu.input_names, fmu.output_names
         self.parameters = dict(parameters)
         self.messages: list[tuple[str, str]] = []
         self._calls: StepCalls | None = None

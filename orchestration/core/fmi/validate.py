@@ -1,29 +1,15 @@
 """A system's FMUs loaded and checked against it; every problem reported at once, with file and element."""
 
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from ..couplings import COUPLINGS
 from ..errors import BadSystemError
-from ..slave import Capabilities
 from ..system import System
 from ..values import fits
 from ..wiring import Wiring
 from .file import FmuFile, FmuLibrary
-
-
-class Declared:
-    """What an FMU declares of itself, behind the part of the slave interface that wiring and
-    couplings read (names, dependencies, capabilities): a system is checked without instantiating."""
-
-    def __init__(self, name: str, fmu: FmuFile):
-        self.name = name
-        self.input_names, self.output_names, self.dependencies = fmu.input_names, fmu.output_names, fmu.dependencies
-        self.capabilities = Capabilities(step_invariant=fmu.step_invariant, partial_inputs=True)
-
-    def bind(self, inputs: Sequence[str], outputs: Sequence[str]) -> None:
-        """Nothing to bind: no instance."""
+from .slave import Declared
 
 
 def load_fmus(system: System, library: FmuLibrary) -> dict[str, FmuFile]:
