@@ -13,6 +13,7 @@ import subprocess
 import sys
 import tempfile
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -140,21 +141,22 @@ def _build_here(model: str, out_dir: str, front_binary: str = "") -> None:
         path = FmuBuilder.build_FMU(script, dest=Path(out_dir) / f"{spec.model}.fmu", project_files=[tmp / package],
                                     canGetAndSetFMUstate=True, canSerializeFMUstate=True)
         print(_FRONT_REPORT, front.attach(Path(path), spec.model, binary) if binary else reason, flush=True)
-    documentation.add_to(Path(path), spec.model, _sources()[1])
-    normalize_zip(Path(path))
+    normalize_zip(Path(path), lambda entries: documentation.add_to(entries, spec.model, _sources()[1]))
 
 
 #: Timestamp of every entry in a built FMU, so that rebuilding the same sources gives the same bytes.
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
-def normalize_zip(fmu: Path) -> None:
+def normalize_zip(fmu: Path, edit: Callable[[dict[str, bytes]], None] | None = None) -> None:
     """Rewrite the FMU (in its build folder) with sorted entries, fixed timestamps and permissions:
-    byte-reproducible."""
+    byte-reproducible. ``edit`` may change the entries ({name: bytes}) first, in the same rewrite."""
     with zipfile.ZipFile(fmu) as z:
-        items = sorted((i.filename, z.read(i)) for i in z.infolist() if not i.is_dir())
+        entries = {i.filename: z.read(i) for i in z.infolist() if not i.is_dir()}
+    if edit is not None:
+        edit(entries)
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
-        for name, data in items:
+        for name, data in sorted(entries.items()):
             info = zipfile.ZipInfo(name, ZIP_DATE)
             info.compress_type = zipfile.ZIP_DEFLATED
             info.external_attr = 0o644 << 16

@@ -9,7 +9,6 @@ variables with units, what it needs, the communication step to take, how to read
 
 import os
 import re
-import zipfile
 from datetime import datetime, timezone
 from html import escape
 from pathlib import Path
@@ -130,11 +129,9 @@ choose what else is logged. Messages are passed to the host's logger as data (<c
 """
 
 
-def add_to(fmu: Path, model: str, sources) -> None:
-    """Write the documentation, the requirements and the generation date into the built ``fmu``
-    (its entries are put in order afterwards by the build)."""
-    with zipfile.ZipFile(fmu) as z:
-        entries = {i.filename: z.read(i) for i in z.infolist() if not i.is_dir()}
+def add_to(entries: dict[str, bytes], model: str, sources) -> None:
+    """Add the documentation, the requirements and the generation date to a built FMU's entries
+    ({name: bytes}, which the build then writes in order)."""
     date = generation_date(sources).strftime("%Y-%m-%dT%H:%M:%SZ")
     md = entries["modelDescription.xml"].decode("utf-8")
     md = re.sub(r'\s+generationDateAndTime="[^"]*"', "", md)
@@ -142,6 +139,3 @@ def add_to(fmu: Path, model: str, sources) -> None:
     entries["modelDescription.xml"] = md.encode("utf-8")
     entries["documentation/index.html"] = index_html(model, entries["modelDescription.xml"]).encode("utf-8")
     entries["resources/requirements.txt"] = requirements_txt(model).encode("utf-8")
-    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
-        for name, data in entries.items():
-            z.writestr(name, data)
