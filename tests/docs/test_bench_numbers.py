@@ -4,6 +4,8 @@ import json
 import re
 from pathlib import Path
 
+from .quoted import shown
+
 ROOT = Path(__file__).resolve().parents[2]
 BENCH = json.loads((ROOT / "docs" / "measured" / "bench.json").read_text())
 DOC = " ".join((ROOT / "docs" / "performance.md").read_text().split())
@@ -13,10 +15,6 @@ def _row(label: str) -> list[float]:
     match = re.search(rf"\| {re.escape(label)} \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) \|", DOC)
     assert match, label
     return [float(g) for g in match.groups()]
-
-
-def _shown(value: float) -> float:
-    return float(f"{value:.3g}")
 
 
 def test_the_wall_time_table_is_the_bench_file():
@@ -29,7 +27,7 @@ def test_the_wall_time_table_is_the_bench_file():
             "execution + recorder (FMU, sampled)": BENCH["master_overhead_s"],
             "of which the algorithm": BENCH["master_algorithm_s"]}
     for label, stats in rows.items():
-        assert _row(label) == [_shown(stats[k]) for k in ("median", "min", "max")], label
+        assert _row(label) == [shown(stats[k]) for k in ("median", "min", "max")], label
 
 
 def test_the_ratios_are_the_bench_file():

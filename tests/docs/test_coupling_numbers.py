@@ -9,11 +9,9 @@ import pytest
 from triwheel.study.section_v.run import run_system
 from triwheel.study.section_v.scenario import section_v_system
 
+from .quoted import cm
+
 DOC = Path(__file__).resolve().parents[2] / "docs" / "coupling.md"
-
-
-def _shown(value_m: float) -> float:
-    return float(f"{100 * value_m:.3g}")
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +30,7 @@ def test_the_jacobi_numbers(quoted, section_v_clean, tmp_path):
     assert stiff["status"] == "failed" and stiff["t_reached_s"] == diverges_at
     soft = run_system(section_v_system().with_parameters({"DynamicController": {"K_s2": 5.0}}), None,
                       coupling="jacobi", in_process=True, figures=False).summary
-    assert (final, rms) == (_shown(soft["position_error_final_m"]), _shown(soft["position_error_rms_second_half_m"]))
+    assert (final, rms) == (cm(soft["position_error_final_m"]), cm(soft["position_error_rms_second_half_m"]))
     clean = section_v_clean.summary
-    assert (sampled_final, sampled_rms) == (_shown(clean["position_error_final_m"]),
-                                            _shown(clean["position_error_rms_second_half_m"]))
+    assert (sampled_final, sampled_rms) == (cm(clean["position_error_final_m"]),
+                                            cm(clean["position_error_rms_second_half_m"]))

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from .quoted import shown
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -17,17 +19,12 @@ def _quoted(pattern: str) -> list[float]:
     return [float(g) for g in match.groups()]
 
 
-def _shown(value: float, digits: int = 3) -> float:
-    """``value`` as the README shows it: three significant digits."""
-    return float(f"{value:.{digits}g}")
-
-
 def test_the_clean_run_numbers(section_v_clean):
     final, rms, settled = _quoted(r"the position error ends at ([\d.]+) cm, its RMS over the second half is "
                                   r"([\d.]+) cm and it stays below 20 cm from ([\d.]+) s on")
     s = section_v_clean.summary
-    assert final == _shown(100 * s["position_error_final_m"])
-    assert rms == _shown(100 * s["position_error_rms_second_half_m"])
+    assert final == shown(100 * s["position_error_final_m"])
+    assert rms == shown(100 * s["position_error_rms_second_half_m"])
     assert settled == s["settle_time_s"]
 
 
@@ -37,5 +34,5 @@ def test_the_noise_statistics_are_the_reports():
         r"over (\d+) noise seeds that no choice was tuned on \((\d+)-(\d+)\), the second-half RMS has a median of "
         r"([\d.]+) cm, a 95th percentile of ([\d.]+) cm and a worst case of ([\d.]+) cm")
     assert (n, first, last) == (heldout["n"], heldout["first_seed"], heldout["last_seed"])
-    assert (median, p95, worst) == pytest.approx((_shown(heldout["median_cm"]), _shown(heldout["p95_cm"]),
-                                                  _shown(heldout["worst_cm"])), abs=0)
+    assert (median, p95, worst) == pytest.approx((shown(heldout["median_cm"]), shown(heldout["p95_cm"]),
+                                                  shown(heldout["worst_cm"])), abs=0)

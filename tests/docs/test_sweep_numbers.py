@@ -11,12 +11,10 @@ import pytest
 from triwheel.study.sweeps.engine import run_sweep
 from triwheel.study.sweeps.spec import read_spec
 
+from .quoted import cm
+
 DOC = " ".join((Path(__file__).resolve().parents[2] / "docs" / "sweeps.md").read_text().split())
 pytestmark = [pytest.mark.slow, pytest.mark.fmu]
-
-
-def _cm(value_m: float) -> float:
-    return float(f"{100 * value_m:.3g}")
 
 
 def _rms(rows) -> list[float]:
@@ -29,8 +27,8 @@ def test_the_montecarlo_numbers(fmu_dir, tmp_path):
                                    r"([\d.]+) cm, max ([\d.]+) cm", DOC).groups()
     rms = sorted(_rms(rows))
     assert len(rms) == 40 and all(r["status"] == "ok" for r in rows)
-    assert float(median) == _cm(statistics.median(rms)) and float(worst) == _cm(rms[-1])
-    assert float(p95) == _cm(float(np.percentile(rms, 95)))          # as the sweep's summary computes it
+    assert float(median) == cm(statistics.median(rms)) and float(worst) == cm(rms[-1])
+    assert float(p95) == cm(float(np.percentile(rms, 95)))          # as the sweep's summary computes it
 
 
 def test_the_rate_grid_numbers(fmu_dir, tmp_path):
@@ -43,4 +41,4 @@ def test_the_rate_grid_numbers(fmu_dir, tmp_path):
             if cell.startswith("failed"):
                 assert cell == f"failed {failed}/{len(cell_rows)}" and failed == len(cell_rows)
             else:
-                assert failed == 0 and float(cell.split()[0]) == _cm(statistics.median(_rms(cell_rows)))
+                assert failed == 0 and float(cell.split()[0]) == cm(statistics.median(_rms(cell_rows)))
